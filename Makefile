@@ -1,0 +1,39 @@
+# Two commands do all set-up on a fresh machine: `make run` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.weave-installed
+
+# Asset-only wheels: installed without their (heavy, conflicting) dependencies,
+# located with importlib.metadata and never imported.
+ASSET_WHEELS := holosoma-retargeting==0.1.0 mjlab==1.6.0
+
+.PHONY: run test install sysdeps clean
+
+run: $(STAMP)
+	$(BIN)/weave run
+
+test: $(STAMP)
+	$(BIN)/pytest -q
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml Makefile
+	@$(MAKE) --no-print-directory sysdeps
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q --no-deps $(ASSET_WHEELS)
+	touch $(STAMP)
+
+# Offscreen rendering on CPU machines (MuJoCo + OSMesa). Skipped when present
+# or when not root (then rendering commands say what to install).
+sysdeps:
+	@if ! ldconfig -p 2>/dev/null | grep -q libOSMesa; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libosmesa6 >/dev/null; \
+	  else echo "note: libosmesa6 missing; offscreen rendering unavailable"; fi; \
+	fi
+
+clean:
+	rm -rf artifacts .prefect

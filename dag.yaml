@@ -1,0 +1,20 @@
+# The Weave DAG. Each stage is a module honouring pipeline.stage's contract;
+# `weave run` executes them in dependency order, reusing every artifact whose
+# content key (code + params + inputs) already exists.
+store:
+  root: artifacts          # relative to this file; WEAVE_ARTIFACTS overrides; fsspec URLs work
+
+default_profile: smoke
+
+stages:
+  load:
+    module: stages.load
+    kind: per_unit
+    description: typed, validated HOI clips (human joints, object pose, contact labels)
+    params:
+      source: bundled      # or a folder of InterMimic-layout .pt clips
+      fps: 30.0
+
+profiles:
+  smoke: {}                # CPU, a few minutes: what `make run` uses
+  full: {}                 # GPU machine, full training budgets

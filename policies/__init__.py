@@ -1,0 +1,4 @@
+"""Learning: networks, PPO with an asymmetric actor-critic, optimisers, checkpoints.
+
+Knows nothing of MuJoCo: consumes and returns tensors.
+"""

@@ -1,0 +1,1 @@
+"""MuJoCo models and simulation for Weave: robot, objects, scene, kinematics, environment."""
