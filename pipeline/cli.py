@@ -26,7 +26,7 @@ from .settings import configure_logging, configure_prefect_env
 from .stage import StageError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Weave: HOI clips to G1 loco-manipulation skills.")
-console = Console(stderr=True)
+console = Console(stderr=True, width=None if sys.stderr.isatty() else 140)
 out = Console()
 
 DagOpt = Annotated[Optional[Path], typer.Option("--dag", help="DAG file (default: $WEAVE_DAG or the project's dag.yaml)")]

@@ -185,9 +185,10 @@ def load_dag(
     try:
         spec = DagSpec.model_validate(raw)
     except ValidationError as e:
-        err = e.errors()[0]
+        err = sorted(e.errors(), key=lambda x: x["type"] != "extra_forbidden")[0]
         dotted = ".".join(str(p) for p in err["loc"])
-        raise DagError(f"{path}:{lines.get(dotted, '?')}: {dotted}: {err['msg']}") from e
+        what = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        raise DagError(f"{path}:{lines.get(dotted, '?')}: {dotted}: {what}") from e
 
     for name, st in spec.stages.items():
         for i in st.inputs:

@@ -38,4 +38,5 @@ def configure_logging(verbose: bool = False) -> None:
         handlers=[RichHandler(rich_tracebacks=True, show_path=False)],
         force=True,
     )
-    logging.getLogger("weave").setLevel(logging.INFO if verbose else logging.WARNING)
+    for noisy in ("distributed", "prefect", "httpx"):
+        logging.getLogger(noisy).setLevel(logging.INFO if verbose else logging.WARNING)

@@ -197,7 +197,8 @@ def read_intermimic_pt(path: Path, quat_tolerance: float = 1e-3) -> np.ndarray:
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as e:
-        raise StageError(f"{path}: not a weights-only tensor file (refused to unpickle): {e}") from e
+        detail = str(e).split("WeightsUnpickler error:")[-1].strip().splitlines()[0]
+        raise StageError(f"{path}: not a plain tensor file (refused to unpickle it: {detail})") from e
     except Exception as e:  # noqa: BLE001 - torch raises RuntimeError/EOFError/... for damaged files
         raise StageError(f"{path}: cannot read (truncated or not a torch file): {type(e).__name__}: {e}") from e
     if not isinstance(obj, torch.Tensor):
