@@ -12,7 +12,7 @@ stages:
     kind: per_unit
     description: typed, validated HOI clips (human joints, object pose, contact labels)
     params:
-      source: bundled      # or a folder of InterMimic-layout .pt clips
+      source: bundled      # or a folder of clips: InterMimic .pt and/or SMPL-X .npz (+ sidecar)
       fps: 30.0
 
 profiles:

@@ -56,7 +56,7 @@ log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
 DATA = "data.zarr"
 SCHEMA_VERSION = 1
-_TRACKED_LIBS = ("numpy", "mujoco", "torch", "zarr", "pyarrow", "prefect", "pydantic", "trimesh", "scipy")
+_TRACKED_LIBS = ("numpy", "mujoco", "torch", "zarr", "pyarrow", "prefect", "pydantic", "trimesh", "scipy", "mink", "smplx")
 
 
 class ArtifactMissing(LookupError):
