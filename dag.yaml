@@ -15,6 +15,15 @@ stages:
       source: bundled      # or a folder of clips: InterMimic .pt and/or SMPL-X .npz (+ sidecar)
       fps: 30.0
 
+  retarget:
+    module: stages.retarget
+    kind: per_unit
+    inputs: [load]
+    description: contact-aware whole-body IK onto the G1 (mink + DAQP)
+    params:
+      scaling: ground_contact   # or height_table (GMR per-segment scaling by subject height)
+      object_reach: adapt       # or preserve
+
 profiles:
   smoke: {}                # CPU, a few minutes: what `make run` uses
   full: {}                 # GPU machine, full training budgets

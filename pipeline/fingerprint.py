@@ -3,9 +3,9 @@
 Imports are found statically (``ast``), transitively, so a helper edited in
 ``sim/`` changes the fingerprint of every stage that reaches it, while edits
 to third-party libraries or to unrelated project modules do not. A module may
-also name data files it reads (``DATA_FILES = ("ik/table.yaml", ...)``,
-paths relative to the project's ``data/`` folder); their bytes are part of
-the fingerprint too.
+also name data files it reads (``DATA_FILES = ("ik/table.yaml", "objects/*.yaml")``,
+paths or globs relative to the project's ``data/`` folder); their bytes are
+part of the fingerprint too.
 
 A module is a *project* module when its file lies under one of the roots
 (by default the folder holding the ``pipeline`` package, plus the DAG's folder)
@@ -143,9 +143,11 @@ class Fingerprinter:
         items = []
         for src in self.closure(module):
             items.append(["module", src.name, src.digest])
-            for rel in src.data_files:
-                p = self.data_dir / rel
-                items.append(["data", rel, _file_sha(p) if p.exists() else "missing"])
+            for pattern in src.data_files:
+                matches = sorted(self.data_dir.glob(pattern)) if any(c in pattern for c in "*?[") else [self.data_dir / pattern]
+                for p in matches:
+                    rel = p.relative_to(self.data_dir).as_posix()
+                    items.append(["data", rel, _file_sha(p) if p.is_file() else "missing"])
         return sha256_hex(canonical_json(sorted(items)))
 
     def files(self, module: str) -> list[str]:

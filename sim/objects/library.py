@@ -24,6 +24,9 @@ from sim.objects.model import ObjectModel, default_mesh_spacing
 from sim.objects.primitives import Primitive
 from sim.objects.spec import InertiaSpec, ObjectSpec, ObjectSpecError, load_spec
 
+#: Object specs are read at run time: they are part of every dependent stage's content key.
+DATA_FILES = ("objects/*.yaml",)
+
 __all__ = ["DATA_DIR", "names", "spec_path", "get", "build", "from_mesh", "load_mesh"]
 
 log = logging.getLogger(__name__)

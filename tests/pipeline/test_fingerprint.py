@@ -45,3 +45,21 @@ def test_real_stage_reaches_sim_modules():
     fp = Fingerprinter()
     names = {s.name for s in fp.closure("stages.load")}
     assert {"stages.load", "pipeline.stage", "pipeline.store", "sim.assets", "sim.transforms"} <= names
+
+
+def test_data_file_globs_are_fingerprinted(tmp_path):
+    pkg = make_pkg(tmp_path)
+    (pkg / "stage.py").write_text("DATA_FILES = ('specs/*.yaml',)\n")
+    (tmp_path / "data" / "specs").mkdir()
+    (tmp_path / "data" / "specs" / "a.yaml").write_text("x: 1\n")
+    fp = lambda: Fingerprinter(roots=(tmp_path,), data_dir=tmp_path / "data").fingerprint("fpkg.stage")  # noqa: E731
+    f0 = fp()
+    (tmp_path / "data" / "specs" / "b.yaml").write_text("y: 1\n")
+    f1 = fp()
+    (tmp_path / "data" / "specs" / "a.yaml").write_text("x: 2\n")
+    assert len({f0, f1, fp()}) == 3
+
+
+def test_object_specs_are_part_of_the_retarget_fingerprint():
+    files = {s.name: s.data_files for s in Fingerprinter().closure("stages.retarget")}
+    assert ("objects/*.yaml",) in files.values()
