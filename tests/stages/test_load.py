@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from pipeline.stage import Inputs, StageError
+from pipeline.local import run_unit
 from pipeline.store import ArtifactStore
 from sim.assets import holosoma_file, omomo_demo_dir
 from sim.transforms import quat_conj, quat_rotate
@@ -20,15 +21,8 @@ CLIPS = {"sub3_largebox_003": 196, "sub10_largebox_049": 222}
 
 def run_load(tmp_path, params: load.Params, clip: str):
     units = {u.name: u for u in load.units(params, {})}
-    store = ArtifactStore(str(tmp_path / "arts"))
-    w = store.writer("load", clip, "k" * 64)
-    try:
-        metrics = load.run(Inputs(units[clip], {}), params, w)
-    except Exception:
-        w.abort()
-        raise
-    w.commit({"key": "k" * 64, "metrics": metrics})
-    return store.open("load", clip, "k" * 64), metrics
+    art = run_unit(load, params, units[clip], {}, ArtifactStore(str(tmp_path / "arts")), "k" * 64)
+    return art, art.metrics
 
 
 @pytest.fixture(scope="module")

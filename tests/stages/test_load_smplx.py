@@ -16,6 +16,7 @@ from smplx_synth import (AMASS_ROOT, REST_JOINTS, SMPLX_PARENTS, STAND_TRANS, Pi
                          standing, write_clip, write_model, write_track)
 
 from pipeline.stage import Inputs, StageError
+from pipeline.local import run_unit
 from pipeline.store import ArtifactStore
 from sim.assets import omomo_demo_dir
 from stages import load
@@ -34,15 +35,8 @@ def smplx_folder(tmp_path):
 
 def run_load(tmp_path, params: load.Params, clip: str):
     units = {u.name: u for u in load.units(params, {})}
-    store = ArtifactStore(str(tmp_path / "arts"))
-    w = store.writer("load", clip, "k" * 64)
-    try:
-        metrics = load.run(Inputs(units[clip], {}), params, w)
-    except Exception:
-        w.abort()
-        raise
-    w.commit({"key": "k" * 64, "metrics": metrics})
-    return store.open("load", clip, "k" * 64), metrics
+    art = run_unit(load, params, units[clip], {}, ArtifactStore(str(tmp_path / "arts")), "k" * 64)
+    return art, art.metrics
 
 
 def params_for(folder, **kw) -> load.Params:
