@@ -12,7 +12,10 @@ stages:
     kind: per_unit
     description: typed, validated HOI clips (human joints, object pose, contact labels)
     params:
-      source: bundled      # or a folder of clips: InterMimic .pt and/or SMPL-X .npz (+ sidecar)
+      # the two real OMOMO clips plus 2 synthetic clips per library object (1 train, 1 test);
+      # or a folder of clips: InterMimic .pt and/or SMPL-X .npz (+ sidecar)
+      source: [bundled, synthetic]
+      synthetic_per_object: 2
       fps: 30.0
 
   retarget:

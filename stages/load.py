@@ -96,7 +96,9 @@ _SUFFIX: dict[str, Format] = {".pt": "intermimic_pt", ".npz": "smplx_npz"}
 
 
 class Params(StageParams):
-    source: str = Field("bundled", description="'bundled' (the two holosoma OMOMO clips) or a folder of clips")
+    source: str | list[str] = Field(
+        "bundled", description="one or a list of: 'bundled' (the two holosoma OMOMO clips), 'synthetic' "
+        "(generated multi-object clips, see synthetic_*), or a folder of clips")
     format: Literal["auto", "intermimic_pt", "smplx_npz"] = Field(
         "auto", description="'auto': by extension (.pt InterMimic, .npz SMPL-X); otherwise only files of that format")
     object_meshes: str | None = Field(None, description="folder with <object>/<object>.obj or <object>.obj")
@@ -120,6 +122,16 @@ class Params(StageParams):
     contact_points_per_part: int | None = Field(
         64, ge=1, description="skin samples per body part for derived labels (farthest-point); None = every vertex")
 
+    # synthetic clips (source 'synthetic'): deterministic by seed
+    synthetic_objects: list[str] | None = Field(
+        None, description="library objects to synthesise clips for; None = every object with a motion rule")
+    synthetic_per_object: int = Field(2, ge=1, description="synthetic clips per object (consecutive seeds)")
+    synthetic_seed: int = Field(0, ge=0, description="first seed of the synthetic clips")
+
+    @property
+    def sources(self) -> list[str]:
+        return [self.source] if isinstance(self.source, str) else list(self.source)
+
     @model_validator(mode="after")
     def _thresholds(self) -> Params:
         if not self.contact_far > self.contact_delta:
@@ -136,10 +148,10 @@ SKELETON = _skeleton
 
 
 # --------------------------------------------------------------------------- sources
-def _source_dir(params: Params) -> Path:
-    if params.source == "bundled":
+def _source_dir(source: str) -> Path:
+    if source == "bundled":
         return omomo_demo_dir()
-    p = Path(params.source).expanduser().resolve()
+    p = Path(source).expanduser().resolve()
     if not p.is_dir():
         raise StageError(f"load.source: {p} is not a folder")
     return p
@@ -267,12 +279,46 @@ def _smplx_unit(f: Path, clip: str, params: Params, mesh_dirs: list[Path]) -> Un
 
 
 def units(params: Params, upstream: Mapping[str, Sequence[UnitPlan]]) -> list[UnitPlan]:
-    """One unit per clip file in the source folder; the digests of every file read are part of the key.
+    """One unit per clip of every source; the digests of every file read are part of the key.
 
     ``.pt`` units hash the clip, its mesh and the height table; ``.npz`` units
-    the clip, its object-track sidecar, the mesh and the SMPL-X model file.
+    the clip, its object-track sidecar, the mesh and the SMPL-X model file;
+    synthetic units their (object, seed) (the generator's code is in the
+    stage's code fingerprint). A clip id found in two sources is rejected.
     """
-    src = _source_dir(params)
+    out: list[UnitPlan] = []
+    seen: set[str] = set()
+    for source in params.sources:
+        got = _synthetic_units(params) if source == "synthetic" else _folder_units(params, source)
+        for u in got:
+            if u.error is None and u.name in seen:
+                u = UnitPlan(name=f"rejected-dup-{len(out)}", clip="", error=f"load.source {source}: clip id '{u.name}' "
+                             "already comes from an earlier source")
+            seen.add(u.name)
+            out.append(u)
+    return out
+
+
+def _synthetic_units(params: Params) -> list[UnitPlan]:
+    from sim import objects
+    from sim.human import synth
+    from sim.human.synth.rules import motion_rules
+
+    known = [n for n in objects.names() if n in motion_rules().objects]
+    names = params.synthetic_objects or known
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise StageError(f"load.synthetic_objects: no synthetic motion for {unknown} (available: {known})")
+    return [
+        UnitPlan(name=synth.clip_id(obj, seed), clip=synth.clip_id(obj, seed),
+                 meta={"format": "synthetic", "object": obj, "seed": seed},
+                 key_extra={"synthetic": {"object": obj, "seed": seed}})
+        for obj, seed in synth.default_clips(list(names), params.synthetic_per_object, params.synthetic_seed)
+    ]
+
+
+def _folder_units(params: Params, source: str) -> list[UnitPlan]:
+    src = _source_dir(source)
     mesh_dirs = _mesh_dirs(params)
     files = _clip_files(src, params.format)
     pt_ids = {f.stem for f, k in files if k == "intermimic_pt"}
@@ -379,6 +425,8 @@ class _Clip:
     source_file: str
     source_format: str
     provenance: dict[str, Any] = field(default_factory=dict)
+    synthetic: bool = False
+    quality: dict[str, Any] = field(default_factory=dict)  # generator quality checks (synthetic clips)
 
 
 def _write(clip: _Clip, inputs: Inputs, out: ArtifactWriter) -> Metrics:
@@ -416,7 +464,7 @@ def _write(clip: _Clip, inputs: Inputs, out: ArtifactWriter) -> Metrics:
         frame="world, z up, metres",
         source_file=clip.source_file,
         source_format=clip.source_format,
-        synthetic=False,
+        synthetic=clip.synthetic,
         provenance=clip.provenance,
     )
     out.table(
@@ -439,13 +487,39 @@ def _write(clip: _Clip, inputs: Inputs, out: ArtifactWriter) -> Metrics:
         "subject": clip.subject,
         "object": clip.object,
         "height_m": clip.height_m,
+        "synthetic": clip.synthetic,
+        **{f"synth_{k}": v for k, v in clip.quality.items() if isinstance(v, (int, float, bool))},
     }
 
 
 def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     fmt = inputs.unit.meta.get("format", "intermimic_pt")
-    clip = _smplx_clip(inputs.unit, params) if fmt == "smplx_npz" else _intermimic_clip(inputs.unit, params)
+    if fmt == "synthetic":
+        clip = _synthetic_clip(inputs.unit, params)
+    elif fmt == "smplx_npz":
+        clip = _smplx_clip(inputs.unit, params)
+    else:
+        clip = _intermimic_clip(inputs.unit, params)
     return _write(clip, inputs, out)
+
+
+# --------------------------------------------------------------------------- synthetic
+def _synthetic_clip(unit: UnitPlan, params: Params) -> _Clip:
+    from sim.human import synth
+
+    obj, seed = unit.meta["object"], int(unit.meta["seed"])
+    try:
+        c = synth.generate(obj, seed, fps=params.fps)
+    except (KeyError, ValueError) as e:
+        raise StageError(f"synthetic clip {unit.name}: {e}") from e
+    attrs = c.attrs()
+    return _Clip(
+        joints=c.joints, body_quat=c.body_quat, root_pos=c.root_pos, root_quat=c.root_quat, dof_expmap=c.dof_expmap,
+        object_pose=c.object_pose, contact=c.contact, object_contact=c.object_contact, fps=float(c.fps),
+        subject=attrs["subject"], height_m=float(attrs["height_m"]), object=obj, object_mesh=attrs["object_mesh"],
+        source_file="", source_format="synthetic", provenance=attrs["provenance"], synthetic=True,
+        quality=dict(c.metrics),
+    )
 
 
 # --------------------------------------------------------------------------- InterMimic .pt

@@ -145,3 +145,28 @@ def test_height_table_unpickler_is_restricted(tmp_path):
     js = tmp_path / "h.json"
     js.write_text('{"sub1": 1.7}')
     assert load.read_height_table(js) == {"sub1": 1.7}
+
+
+# --------------------------------------------------------------------------- synthetic source
+def test_synthetic_source_units_and_artifact(tmp_path, real):
+    params = load.Params(source=["bundled", "synthetic"], synthetic_objects=["smallbox"], synthetic_per_object=2)
+    units = load.units(params, {})
+    assert [u.name for u in units] == [*sorted(CLIPS), "synth_smallbox_000", "synth_smallbox_001"]
+    assert units[2].key_extra == {"synthetic": {"object": "smallbox", "seed": 0}}
+    art, m = run_load(tmp_path, params, "synth_smallbox_000")
+    ref, _ = real["sub3_largebox_003"]
+    assert art.array_names() == ref.array_names()
+    for name in ref.array_names():
+        assert art[name].shape[1:] == ref[name].shape[1:] and art[name].dtype == ref[name].dtype
+    assert art.attrs["synthetic"] is True and ref.attrs["synthetic"] is False
+    assert art.attrs["object"] == "smallbox" and art.attrs["source_format"] == "synthetic"
+    assert set(art.attrs) == set(ref.attrs)
+    assert m["synthetic"] is True and m["hand_contact_frac"] > 0.2
+    assert any(k.startswith("synth_") for k in m)
+
+
+def test_synthetic_source_rejects_unknown_objects_and_duplicates():
+    with pytest.raises(StageError, match="no synthetic motion for"):
+        load.units(load.Params(source="synthetic", synthetic_objects=["teapot"]), {})
+    dup = load.units(load.Params(source=["bundled", "bundled"]), {})
+    assert [u.error is not None for u in dup] == [False, False, True, True]
