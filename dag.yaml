@@ -27,6 +27,37 @@ stages:
       scaling: ground_contact   # or height_table (GMR per-segment scaling by subject height)
       object_reach: adapt       # or preserve
 
+  approach:
+    module: stages.approach
+    kind: per_unit
+    inputs: [retarget]
+    description: walk-up prefix (placo LIPM + whole-body IK) per clip x K start azimuths (3 train, 5 test)
+    params:
+      source_stage: retarget
+      backend: lipm
+      test_clips: &test_clips [sub10_largebox_049, "synth_*_001"]   # split by captured sequence
+      # the issue's 0.5 s finds no calm double-support seam in sub10_largebox_049 (its first
+      # 13 frames have the feet 0.52-0.56 m apart, the pelvis moving 0.3-0.7 m/s); the first
+      # calm normal-width stance is at 0.77 s
+      seam_window_s: 1.0
+
+  annotate:
+    module: stages.annotate
+    kind: per_unit
+    inputs: [approach]
+    description: 50 Hz references with body poses, velocities and per-link contact labels {-1,0,1}
+    params:
+      fps: 50.0
+      delta_contact_m: 0.02
+      delta_far_m: 0.10
+      test_clips: *test_clips
+
+  reference_library:
+    module: stages.reference_library
+    kind: dataset
+    inputs: [annotate]
+    description: index of all references by split; per-object counts and hours
+
 profiles:
   smoke: {}                # CPU, a few minutes: what `make run` uses
   full: {}                 # GPU machine, full training budgets

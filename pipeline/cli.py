@@ -118,6 +118,11 @@ def run(
     flow_mod.set_progress_hook(None)
     summary = flow_mod.RunSummary.from_dict(summary_d)
     _print_summary(plan, summary, time.perf_counter() - t0)
+    if summary.rejected:
+        console.print("[bold yellow]rejected by quality gates (no artifact; downstream dropped):[/]")
+        for r in summary.rejected:
+            if r.status == "rejected":
+                console.print(f"  {r.stage}/{r.unit}: {r.error}")
     if summary.failed:
         console.print("[bold red]failed units:[/]")
         for r in summary.failed:
@@ -127,7 +132,7 @@ def run(
 
 def _print_summary(plan, summary, seconds: float) -> None:
     table = Table(title=f"weave run — {seconds:.1f}s", show_lines=False)
-    for col in ("stage", "units", "computed", "cached", "failed", "seconds", "headline metrics"):
+    for col in ("stage", "units", "computed", "cached", "rejected", "failed", "seconds", "headline metrics"):
         table.add_column(col, justify="right" if col not in ("stage", "headline metrics") else "left")
     by_stage: dict[str, list] = {}
     for r in summary.results:
@@ -143,6 +148,7 @@ def _print_summary(plan, summary, seconds: float) -> None:
         table.add_row(
             stage, str(len(rs)),
             str(sum(r.status == "computed" for r in rs)), str(sum(r.status == "cached" for r in rs)),
+            str(sum(r.status in ("rejected", "dropped") for r in rs)),
             str(sum(r.status in ("failed", "skipped") for r in rs)),
             f"{sum(r.seconds for r in rs):.2f}", " ".join(parts),
         )
@@ -174,7 +180,7 @@ def status(
 ) -> None:
     """For every stage and unit: fresh (current key exists), stale (an older one does) or missing."""
     try:
-        plan = build_plan(_dag(dag), profile=profile, overrides=parse_set(set_ or []))
+        plan = build_plan(_dag(dag), profile=profile, overrides=parse_set(set_ or [])).settle_dataset_keys()
     except (DagError, StageError) as e:
         _fail(str(e))
     rows = _status_rows(plan)
@@ -201,7 +207,7 @@ def show(
 ) -> None:
     """The manifest of a stage's current artifacts: key, params, inputs, code fingerprint, metrics, paths."""
     try:
-        plan = build_plan(_dag(dag), profile=profile, overrides=parse_set(set_ or []))
+        plan = build_plan(_dag(dag), profile=profile, overrides=parse_set(set_ or [])).settle_dataset_keys()
         sp = plan.stage(stage)
     except (DagError, StageError) as e:
         _fail(str(e))

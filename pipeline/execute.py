@@ -17,14 +17,15 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
-from .stage import Inputs, StageError, UnitPlan, load_stage_module
+from .stage import Inputs, StageError, UnitPlan, UnitRejected, load_stage_module
 from .store import ArtifactStore, _utc_now, library_versions
 
 __all__ = ["UnitJob", "UnitResult", "execute_unit"]
 
 log = logging.getLogger(__name__)
 
-Status = Literal["computed", "cached", "failed", "skipped"]
+Status = Literal["computed", "cached", "failed", "skipped", "rejected", "dropped"]
+"""skipped: an input failed; rejected: a quality gate said no (UnitRejected); dropped: an input was rejected."""
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,11 @@ def execute_unit(job: UnitJob) -> UnitResult:
         path = writer.commit(manifest)
         log.info("%s/%s computed in %.2fs", job.stage, job.unit.name, seconds)
         return UnitResult(job.stage, job.unit.name, job.key, "computed", seconds, metrics=dict(metrics), path=path)
+    except UnitRejected as e:
+        if writer is not None:
+            writer.abort()
+        log.warning("%s/%s rejected: %s", job.stage, job.unit.name, e)
+        return UnitResult(job.stage, job.unit.name, job.key, "rejected", time.perf_counter() - t0, error=str(e))
     except Exception as e:  # noqa: BLE001 - one unit's failure must not stop the run
         if writer is not None:
             writer.abort()

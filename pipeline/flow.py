@@ -11,6 +11,7 @@ plain results otherwise. Prefect never stores results: the artifact store does.
 
 from __future__ import annotations
 
+import builtins
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -52,6 +53,10 @@ class RunSummary:
     def failed(self) -> list[UnitResult]:
         return [r for r in self.results if r.status in ("failed", "skipped")]
 
+    @property
+    def rejected(self) -> list[UnitResult]:
+        return [r for r in self.results if r.status in ("rejected", "dropped")]
+
     def to_dict(self) -> dict[str, Any]:
         return {"results": [r.to_dict() for r in self.results]}
 
@@ -60,20 +65,27 @@ class RunSummary:
         return cls([UnitResult(**r) for r in d["results"]])
 
 
-def schedule(plan: Plan, stage: str, available: dict[str, dict[str, str]]) -> tuple[list[UnitJob], list[UnitResult]]:
+def schedule(plan: Plan, stage: str, available: dict[str, dict[str, str]],
+             rejected: set[tuple[str, str]] | None = None) -> tuple[list[UnitJob], list[UnitResult]]:
     """Jobs for ``stage`` given the upstream artifacts that exist (``{stage: {unit: key}}``).
 
-    Per-unit units with a missing input are skipped; whole-dataset units run on
+    Per-unit units with a missing input are skipped (``dropped`` when every
+    missing input was rejected by a quality gate); whole-dataset units run on
     the inputs that exist (their key is computed from exactly those).
     """
+    rejected = rejected or set()
     sp = plan.stage(stage)
     jobs: list[UnitJob] = []
     skipped: list[UnitResult] = []
     for unit in sp.units.values():
         ik = plan.input_keys(unit, available)
-        missing = [f"{s}/{u}" for s, us in unit.inputs.items() for u in us if u not in ik.get(s, {})]
+        missing = [(s, u) for s, us in unit.inputs.items() for u in us if u not in ik.get(s, {})]
         if missing and sp.kind == "per_unit":
-            skipped.append(UnitResult(stage, unit.name, "", "skipped", error=f"inputs missing: {', '.join(missing)}"))
+            names = ", ".join(f"{s}/{u}" for s, u in missing)
+            if all(m in rejected for m in missing):
+                skipped.append(UnitResult(stage, unit.name, "", "dropped", error=f"inputs rejected: {names}"))
+            else:
+                skipped.append(UnitResult(stage, unit.name, "", "skipped", error=f"inputs missing: {names}"))
             continue
         if sp.kind == "dataset" and unit.inputs and not any(ik.values()):
             skipped.append(UnitResult(stage, unit.name, "", "skipped", error="no upstream artifacts"))
@@ -95,6 +107,8 @@ def unit_task(job: UnitJob):
         return Completed(name="Cached", message=f"artifact {job.key[:12]} exists", data=r.to_dict())
     if r.status == "failed":
         return Failed(message=r.error or "failed", data=r.to_dict())
+    if r.status == "rejected":
+        return Completed(name="Rejected", message=r.error or "rejected", data=r.to_dict())
     return r.to_dict()
 
 
@@ -139,8 +153,9 @@ def weave_flow(
         if s not in selected
     }
     summary = RunSummary()
+    rejected: builtins.set[tuple[str, str]] = builtins.set()  # `set` is the CLI-mirroring parameter here
     for stage in selected:
-        jobs, skipped = schedule(plan, stage, available)
+        jobs, skipped = schedule(plan, stage, available, rejected)
         _emit("stage", (stage, len(jobs) + len(skipped)))
         results = list(skipped)
         for r in skipped:
@@ -153,6 +168,7 @@ def weave_flow(
         order = {u: i for i, u in enumerate(plan.stage(stage).units)}
         results.sort(key=lambda r: order.get(r.unit, 0))
         available[stage] = {r.unit: r.key for r in results if r.status in ("computed", "cached")}
+        rejected |= {(stage, r.unit) for r in results if r.status in ("rejected", "dropped")}
         _publish_metrics(stage, results)
         summary.results.extend(results)
     return summary.to_dict()

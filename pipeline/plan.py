@@ -84,6 +84,25 @@ class Plan:
             out[s] = {u: src[s][u] for u in us if u in src.get(s, {})}
         return out
 
+    def settle_dataset_keys(self) -> "Plan":
+        """Recompute whole-dataset keys from the upstream artifacts that exist.
+
+        A run keys a whole-dataset unit by the inputs it actually consumed, so
+        when upstream units failed or were rejected, the planned key (all
+        inputs) names an artifact that will never exist; ``status``, ``show``
+        and ``store.open`` use this to find the one the last run made.
+        """
+        available: dict[str, dict[str, str]] = {}
+        for name in self.order:
+            sp = self.stages[name]
+            if sp.kind == "dataset":
+                for u in sp.units.values():
+                    ik = self.input_keys(u, available)
+                    if any(ik.values()):
+                        sp.keys[u.name] = sp.key(u, ik)
+            available[name] = {u: k for u, k in sp.keys.items() if self.store.exists(name, u, k)}
+        return self
+
     def selected(self, until: str | None = None, only: str | None = None) -> list[str]:
         """Stages to execute for ``--until``/``--only`` (in topological order)."""
         if only is not None:

@@ -36,6 +36,7 @@ __all__ = [
     "StageParams",
     "StageModule",
     "StageError",
+    "UnitRejected",
     "check_unit_name",
     "load_stage_module",
 ]
@@ -46,6 +47,14 @@ Metrics = dict[str, float | int | str | bool | None]
 
 class StageError(RuntimeError):
     """A stage failed on one unit; the message names the unit/file and the problem."""
+
+
+class UnitRejected(StageError):
+    """A quality gate rejected this unit: an expected outcome, not a failure.
+
+    The unit gets no artifact and its downstream units are dropped; the run
+    lists it as rejected (with this message) but does not fail because of it.
+    """
 
 
 class StageParams(BaseModel):

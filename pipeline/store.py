@@ -351,7 +351,7 @@ def open(stage: str, unit: str | None = None, *, key: str | None = None, dag: st
     """
     from .plan import build_plan, default_dag_path
 
-    plan = build_plan(dag or default_dag_path(), profile=profile)
+    plan = build_plan(dag or default_dag_path(), profile=profile).settle_dataset_keys()
     store = plan.store
     sp = plan.stage(stage)
     if unit is None:
@@ -369,6 +369,6 @@ def open_all(stage: str, *, dag: str | None = None, profile: str | None = None) 
     """All current artifacts of a stage, by unit (units without a current artifact are left out)."""
     from .plan import build_plan, default_dag_path
 
-    plan = build_plan(dag or default_dag_path(), profile=profile)
+    plan = build_plan(dag or default_dag_path(), profile=profile).settle_dataset_keys()
     sp = plan.stage(stage)
     return {u: plan.store.open(stage, u, k) for u, k in sp.keys.items() if plan.store.exists(stage, u, k)}

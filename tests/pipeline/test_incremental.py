@@ -19,7 +19,7 @@ from sim.assets import omomo_demo_dir
 pytestmark = pytest.mark.slow
 
 TOY_STAGE = '''
-from pipeline.stage import StageError, StageParams
+from pipeline.stage import StageError, StageParams, UnitRejected
 from . import helper
 
 HEADLINE = ("mean",)
@@ -28,10 +28,13 @@ HEADLINE = ("mean",)
 class Params(StageParams):
     factor: float = 2.0
     crash: bool = False
+    reject: str = ""
 
 
 def run(inputs, params, out):
     joints = inputs.one("load")["joints"]
+    if inputs.unit.name == params.reject:
+        raise UnitRejected(f"{inputs.unit.name}: failed a quality gate on purpose")
     out.array("scaled", helper.scale(joints, params.factor))
     if params.crash:
         raise StageError(f"{inputs.unit.name}: crashed mid-write on purpose")
@@ -164,3 +167,16 @@ def test_cli_errors_are_clear(project, weave):
     assert proc.returncode == 2 and "unknown param 'factr'" in proc.stderr
     proc = weave("run", "--dag", dag, "--runner", "dask", env=env)
     assert proc.returncode == 2 and "PREFECT_API_URL" in proc.stderr
+
+
+def test_rejected_unit_is_listed_dropped_downstream_and_not_a_failure(project, weave):
+    env = {"PYTHONPATH": str(project)}
+    dag = str(project / "dag.yaml")
+    proc = weave("run", "--dag", dag, "--set", "scale.reject=sub3_largebox_003", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "rejected by quality gates" in proc.stderr and "failed a quality gate on purpose" in proc.stderr
+    assert not (project / "artifacts" / "scale" / "sub3_largebox_003").exists() or not any(
+        (project / "artifacts" / "scale" / "sub3_largebox_003").iterdir())
+    total = json.loads(weave("show", "total", "--dag", dag, "--set", "scale.reject=sub3_largebox_003", "--json",
+                             env=env, check=True).stdout)
+    assert total[0]["metrics"]["n"] == 1

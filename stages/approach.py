@@ -1,0 +1,192 @@
+"""Stage ``approach`` (per clip x K start azimuths): a walk-up prefix ending exactly at the interaction.
+
+Input: one trajectory artifact of the stage named by ``Params.source_stage``
+(default ``refine_hands``; ``retarget`` has the same layout): ``qpos (T, 36)``,
+``finger_qpos (T, 24)``, ``object_pose (T, 7)``, attrs ``fps``, ``object``.
+Units: ``{clip}__az{k}``, ``k < K`` with K = ``k_test`` for clips matching
+``test_clips`` (globs) and ``k_train`` otherwise; the azimuth index is hashed
+into the content key.
+
+Method (``sim.walk``): seam frame in the first ``seam_window_s`` (0.5 s; both feet
+down, calm, joints off their limits, stance at most 0.45 m wide),
+the clip trimmed there; start ``k`` from stratified azimuths with a seeded
+offset (seed from ``seed`` and the clip id), distance in
+``[distance_min_m, distance_max_m]``, collision-free; the backend
+(``lipm``: placo LIPM walk + whole-body IK) generates the prefix; the gates
+(``sim.walk.gates``) are measured on the MJCF. Up to ``max_retries`` retries:
+smaller steps, then path jitter, then a new seed (new distance and offset).
+
+**Rejection**: a unit whose prefix fails the gates on every try is logged at
+ERROR level and fails with a ``StageError`` that lists the failed gates and
+their figures per try; it then has no artifact and downstream stages skip it
+(the run reports it as a failed unit). A failing prefix is never stored.
+
+Output (world z up, metres, seconds, wxyz; fps of the source):
+
+========================  ====================================================
+``qpos (P+T', 36)``        prefix then interaction (from the seam frame on)
+``finger_qpos (P+T', 24)`` fingers (static at the seam values in the prefix)
+``object_pose (P+T', 7)``  object (static at its seam pose in the prefix)
+``phase (P+T',)``          0 prefix, 1 interaction
+``footsteps (F, 4)``       x, y, yaw, side (0 left, 1 right)
+``path (N, 2)``            planned path (xy)
+``stance (P, 2)``          planned stance of the prefix (left, right)
+``zmp (P, 2)``             planned ZMP of the prefix (xy)
+========================  ====================================================
+
+Attrs: ``seam_index`` (first interaction row = P), ``seam_source_index``
+(seam frame in the source clip), backend name and version, split, azimuth,
+distance, start, attempt, fps, joint names, object. Metrics: the gate figures
+(``sim.walk.GATE_KEYS``), ``passed``, ``path_length_m``, ``duration_s``,
+``mean_speed_m_s``, ``generation_s``, ``retries``.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import hashlib
+import logging
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from pydantic import Field
+
+from pipeline.stage import Inputs, Metrics, StageError, StageParams, UnitPlan, UnitRejected
+from pipeline.store import ArtifactWriter
+from sim.robot import names
+from sim.walk import (GATE_KEYS, ApproachRequest, BackendUnavailable, GateConfig, Interaction, SeamConfig, StartConfig,
+                      failed_gates, get_backend, measure_prefix, object_footprint, select_seam, stratified_starts)
+from sim.walk.seam import stance_frame
+
+__all__ = ["Params", "run", "units", "HEADLINE", "SCHEMA", "SOURCE_STAGE", "split_of"]
+
+log = logging.getLogger(__name__)
+
+SOURCE_STAGE = "refine_hands"
+SCHEMA = "weave.approach/1"
+HEADLINE = ("passed", "zmp_inside_frac", "stance_slip_mean_cm_s", "terminal_joint_err_deg", "retries")
+
+
+class Params(StageParams):
+    source_stage: str = Field(SOURCE_STAGE, description="upstream stage with the interaction trajectory")
+    backend: str = Field("lipm", description="approach backend (sim.walk registry): lipm or kimodo")
+    k_train: int = Field(3, ge=1, description="start azimuths per train clip")
+    k_test: int = Field(5, ge=1, description="start azimuths per test clip")
+    test_clips: list[str] = Field(["sub10_largebox_049"], description="globs of clip ids in the test split")
+    distance_min_m: float = Field(2.0, gt=0.5)
+    distance_max_m: float = Field(4.0, gt=0.5)
+    seed: int = Field(0, description="base seed (combined with the clip id)")
+    max_retries: int = Field(3, ge=0, le=10)
+    seam_window_s: float = Field(0.5, gt=0.0, le=3.0,
+                                 description="the seam frame is chosen in the clip's first seam_window_s seconds")
+
+
+def split_of(clip: str, test_clips: Sequence[str]) -> str:
+    """``"test"`` when ``clip`` matches one of the globs, else ``"train"``."""
+    return "test" if any(fnmatch.fnmatchcase(clip, g) for g in test_clips) else "train"
+
+
+def units(params: Params, upstream: Mapping[str, Sequence[UnitPlan]]) -> list[UnitPlan]:
+    src = params.source_stage
+    if src not in upstream:
+        raise StageError(f"approach: source stage {src!r} is not an input (inputs: {list(upstream)})")
+    out = []
+    for u in upstream[src]:
+        split = split_of(u.clip, params.test_clips)
+        k_total = params.k_test if split == "test" else params.k_train
+        for k in range(k_total):
+            out.append(UnitPlan(name=f"{u.name}__az{k}", clip=u.clip, inputs={src: [u.name]},
+                                meta={"split": split}, key_extra={"azimuth_index": k, "azimuths": k_total}))
+    return out
+
+
+def _seed(clip: str, base: int) -> int:
+    return int.from_bytes(hashlib.sha256(f"{clip}:{base}".encode()).digest()[:4], "little")
+
+
+def _interaction(art, unit: str, window_s: float) -> tuple[Interaction, int]:
+    try:
+        q = np.asarray(art["qpos"], dtype=np.float64)
+        fq = np.asarray(art["finger_qpos"], dtype=np.float64)
+        op = np.asarray(art["object_pose"], dtype=np.float64)
+        fps = float(art.attrs["fps"])
+        obj = str(art.attrs["object"])
+    except KeyError as e:
+        raise StageError(f"{unit}: source artifact lacks {e}") from e
+    if q.ndim != 2 or q.shape[1] != 36 or len(q) < 3:
+        raise StageError(f"{unit}: qpos must be (T >= 3, 36), got {q.shape}")
+    seam = select_seam(q, fps, SeamConfig(window_s=window_s))
+    if not seam.both_feet:
+        log.warning("%s: no double-support frame in the seam window; using frame %d", unit, seam.index)
+    i = seam.index
+    return Interaction(q[i:], fq[i:], op[i:], fps, obj), i
+
+
+def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
+    unit = inputs.unit
+    if params.distance_max_m < params.distance_min_m:
+        raise StageError(f"{unit.name}: distance_max_m < distance_min_m")
+    try:
+        backend = get_backend(params.backend)
+    except BackendUnavailable as e:
+        raise StageError(f"{unit.name}: {e}") from e
+    inter, seam_src = _interaction(inputs.one(params.source_stage), unit.name, params.seam_window_s)
+    k = int(unit.key_extra["azimuth_index"])
+    k_total = int(unit.key_extra["azimuths"])
+    split = split_of(unit.clip, params.test_clips)
+    target, heading, _ = stance_frame(inter.qpos[0])
+    obj_c, obj_r = object_footprint(inter.object_name, inter.object_pose[0])
+    scfg = StartConfig(distance_min_m=params.distance_min_m, distance_max_m=params.distance_max_m)
+    gcfg = GateConfig()
+    seed = _seed(unit.clip, params.seed)
+    tries: list[str] = []
+    for attempt in range(params.max_retries + 1):
+        # retries 1-2 keep the start (smaller steps, path jitter); later ones draw a new seed
+        s = seed + max(0, attempt - 2)
+        start = stratified_starts(k_total, target, heading, obj_c, obj_r, s, scfg)[k]
+        req = ApproachRequest(inter, start.azimuth, start.distance, seed=s * 7 + k, attempt=min(attempt, 2))
+        try:
+            res = backend.generate(req)
+        except (RuntimeError, ValueError) as e:  # the pattern generator or the whole-body QP gave up
+            tries.append(f"try {attempt}: generation failed ({type(e).__name__}: {str(e).splitlines()[0][:120]})")
+            log.warning("%s: %s", unit.name, tries[-1])
+            continue
+        m = measure_prefix(res.qpos, inter.qpos, res.stance, inter.fps, inter.object_name, inter.object_pose[0],
+                           target, gcfg)
+        bad = failed_gates(m, gcfg)
+        if not bad:
+            break
+        tries.append(f"try {attempt}: " + ", ".join(f"{g}={m[g]:.4g}" for g in bad))
+        log.warning("%s: prefix failed gates (%s)", unit.name, tries[-1])
+    else:
+        msg = f"{unit.name}: walk-up prefix rejected after {params.max_retries + 1} tries; " + "; ".join(tries)
+        log.error(msg)
+        raise UnitRejected(msg)
+
+    p = res.qpos.shape[0]
+    f32 = np.float32
+    out.array("qpos", np.vstack([res.qpos, inter.qpos]), attrs={"layout": "root xyz (m), root wxyz, BODY_JOINTS (rad)",
+                                                               "joints": list(names.BODY_JOINTS)})
+    out.array("finger_qpos", np.vstack([res.finger_qpos, inter.finger_qpos]).astype(f32),
+              attrs={"joints": list(names.HAND_JOINTS)})
+    out.array("object_pose", np.vstack([res.object_pose, inter.object_pose]).astype(f32),
+              attrs={"layout": "x y z qw qx qy qz", "frame": "world", "prefix": "static at the seam pose"})
+    out.array("phase", np.r_[np.zeros(p, np.int8), np.ones(len(inter.qpos), np.int8)],
+              attrs={"values": {"0": "prefix", "1": "interaction"}})
+    out.array("footsteps", res.footsteps.astype(f32), attrs={"layout": "x y yaw side(0 left, 1 right)"})
+    out.array("path", res.path.astype(f32), attrs={"layout": "x y (m, world)"})
+    out.array("stance", res.stance, attrs={"feet": list(names.SIDES)})
+    out.array("zmp", res.zmp.astype(f32), attrs={"layout": "x y (m, world), planned"})
+    info = res.info
+    out.attrs(schema=SCHEMA, clip=unit.clip, split=split, fps=inter.fps, object=inter.object_name,
+              joint_names=list(names.BODY_JOINTS), finger_joint_names=list(names.HAND_JOINTS),
+              quat_convention="wxyz", frame="world, z up, metres", source_stage=params.source_stage,
+              seam_index=p, seam_source_index=seam_src, backend=backend.name, backend_version=backend.version,
+              azimuth_index=k, azimuths=k_total, azimuth_rad=start.azimuth, distance_m=start.distance,
+              start_xy=start.position.tolist(), target_xy=target.tolist(), heading_rad=heading, attempt=attempt,
+              failed_tries=tries, backend_info=info)
+    metrics: Metrics = {g: (int(m[g]) if g == "joint_limit_violations" else float(m[g])) for g in GATE_KEYS}
+    metrics.update(passed=True, path_length_m=info["path_length_m"], duration_s=info["duration_s"],
+                   mean_speed_m_s=info["mean_speed_m_s"], generation_s=info["generation_s"], retries=attempt)
+    log.info("%s: %s", unit.name, metrics)
+    return metrics

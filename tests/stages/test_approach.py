@@ -1,0 +1,107 @@
+"""The `approach` stage: unit planning, one walk-up end to end, rejection, unavailable backend."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.stage import Inputs, StageError, UnitPlan
+from pipeline.store import ArtifactStore
+from sim.robot import names
+from sim.walk import GATE_KEYS
+from sim.walk.synthetic import standing_interaction
+from stages import approach
+
+CLIP = "sub99_largebox_001"
+
+
+class FakeSource:
+    """What approach reads from a refine_hands/retarget artifact."""
+
+    def __init__(self, inter):
+        self._a = {"qpos": inter.qpos, "finger_qpos": inter.finger_qpos, "object_pose": inter.object_pose}
+        self.attrs = {"fps": inter.fps, "object": inter.object_name}
+
+    def __getitem__(self, k):
+        return self._a[k]
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return ArtifactStore(str(tmp_path_factory.mktemp("approach") / "arts"))
+
+
+@pytest.fixture(scope="module")
+def source():
+    return FakeSource(standing_interaction(n=20, reach_rad=0.2))
+
+
+def run_unit(store, source, k=0, k_total=3, params=None, key="a" * 64):
+    params = params or approach.Params()
+    u = UnitPlan(name=f"{CLIP}__az{k}", clip=CLIP, inputs={params.source_stage: [CLIP]},
+                 key_extra={"azimuth_index": k, "azimuths": k_total})
+    w = store.writer("approach", u.name, key)
+    try:
+        m = approach.run(Inputs(u, {params.source_stage: {CLIP: source}}), params, w)
+    except Exception:
+        w.abort()
+        raise
+    w.commit({"key": key, "metrics": m})
+    return store.open("approach", u.name, key), m
+
+
+def test_units_fan_out_per_clip_and_azimuth_with_the_split():
+    p = approach.Params()
+    ups = [UnitPlan(name=c, clip=c) for c in ("sub3_largebox_003", "sub10_largebox_049")]
+    plans = approach.units(p, {"refine_hands": ups})
+    assert [u.name for u in plans] == [f"sub3_largebox_003__az{k}" for k in range(3)] + \
+        [f"sub10_largebox_049__az{k}" for k in range(5)]
+    assert all(u.inputs == {"refine_hands": [u.clip]} for u in plans)
+    assert [u.key_extra["azimuth_index"] for u in plans] == [0, 1, 2, 0, 1, 2, 3, 4]
+    assert {u.meta["split"] for u in plans[:3]} == {"train"} and {u.meta["split"] for u in plans[3:]} == {"test"}
+    # one line switches the source stage
+    alt = approach.units(approach.Params(source_stage="retarget"), {"retarget": ups[:1]})
+    assert alt[0].inputs == {"retarget": ["sub3_largebox_003"]}
+    with pytest.raises(StageError, match="not an input"):
+        approach.units(p, {"retarget": ups})
+
+
+def test_walk_up_end_to_end(store, source):
+    art, m = run_unit(store, source, k=1)
+    assert list(m)[: len(GATE_KEYS)] == list(GATE_KEYS)
+    assert m["passed"] is True and m["retries"] >= 0
+    assert {"path_length_m", "duration_s", "mean_speed_m_s", "generation_s"} <= set(m)
+    assert 2.0 <= m["path_length_m"] and m["mean_speed_m_s"] > 0.1
+    a = art.attrs
+    p = a["seam_index"]
+    q = art["qpos"]
+    seam = a["seam_source_index"]
+    src = source["qpos"]
+    np.testing.assert_allclose(q[p:], src[seam:])  # interaction kept exactly from the seam on
+    assert q.shape == (p + len(src) - seam, 36) and art["finger_qpos"].shape == (len(q), 24)
+    assert np.all(art["object_pose"][:p] == art["object_pose"][p])  # object static at its seam pose
+    assert art["phase"][:p].max() == 0 and art["phase"][p:].min() == 1
+    assert a["backend"] == "lipm" and a["backend_version"] and a["split"] == "train"
+    assert a["joint_names"] == list(names.BODY_JOINTS)
+    start = np.asarray(a["start_xy"])
+    assert 2.0 <= np.linalg.norm(start - np.asarray(a["target_xy"])) <= 4.0
+    np.testing.assert_allclose(q[0, :2], start, atol=0.15)  # the walk starts at the start
+    # the gates' figures
+    assert m["terminal_joint_err_deg"] <= 1 and m["terminal_root_err_cm"] <= 1 and m["zmp_inside_frac"] == 1.0
+    assert m["joint_limit_violations"] == 0 and m["object_clearance_min_m"] >= 0.1
+
+
+def test_a_prefix_failing_every_try_is_rejected(store, source, monkeypatch, caplog):
+    calls = []
+    monkeypatch.setattr(approach, "failed_gates", lambda m, cfg=None: calls.append(1) or ["zmp_inside_frac"])
+    params = approach.Params(max_retries=2)
+    with pytest.raises(StageError, match=r"rejected after 3 tries.*try 0: zmp_inside_frac=.*try 2: zmp_inside_frac"):
+        run_unit(store, source, k=2, params=params, key="b" * 64)
+    assert len(calls) == 3
+    assert store.keys("approach", f"{CLIP}__az2") == []  # nothing stored
+    assert any(r.levelname == "ERROR" and "rejected" in r.message for r in caplog.records)
+
+
+def test_unavailable_backend_fails_clearly(store, source):
+    with pytest.raises(StageError, match="kimodo.*not available"):
+        run_unit(store, source, params=approach.Params(backend="kimodo"), key="c" * 64)
