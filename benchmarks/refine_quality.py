@@ -1,0 +1,141 @@
+"""Grasp refinement quality on the bundled OMOMO clips, next to the issue's targets.
+
+    python benchmarks/refine_quality.py [--clips sub3_largebox_003 sub10_largebox_049]
+                                        [--render docs/img/refine_grasp.png]
+
+Runs ``load``, ``retarget`` and ``refine_hands`` (no Prefect, a temporary
+artifact store) on both bundled clips, prints a table of the stage metrics with
+the targets, and as its LAST line one JSON object ``{unit: {metric: value}}``.
+``fps`` is solved frames per second of CPU time of the solving thread (one core).
+``--render`` also writes the README close-up: one contact frame of the first
+clip, the refined grasp (left) next to the IK-only grasp (right), offscreen
+via OSMesa.
+"""
+
+from __future__ import annotations
+
+from sim.render import configure_gl
+
+configure_gl("osmesa")  # before mujoco is imported; only used by --render
+
+import argparse
+import json
+import logging
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.stage import Inputs, UnitPlan
+from pipeline.store import ArtifactStore
+from stages import load, refine_hands, retarget
+
+log = logging.getLogger("refine_quality")
+
+CLIPS = ("sub3_largebox_003", "sub10_largebox_049")
+#: metric -> (comparison, target); None: reported, no target.
+TARGETS: dict[str, tuple[str, float] | None] = {
+    "qfc_positive_frac": (">=", 0.9),
+    "tip_dist_mean_mm": ("<=", 5.0),
+    "penetration_max_mm": ("<=", 2.0),
+    "wrist_shift_mean_cm": None,
+    "fps": (">=", 10.0),
+    "hold_rate": (">=", 0.8),
+    "hold_rate_ik": None,
+    "contact_frames": None,
+    "pass_frames": None,
+    "failed_frames": None,
+}
+
+
+def _run(store: ArtifactStore, stage, name: str, unit: str, inputs: dict, params) -> tuple[object, dict]:
+    key = (name[0] * 64)
+    u = UnitPlan(name=unit, clip=unit, inputs={k: [unit] for k in inputs})
+    w = store.writer(name, unit, key)
+    try:
+        m = stage.run(Inputs(u, {k: {unit: a} for k, a in inputs.items()}), params, w)
+    except Exception:
+        w.abort()
+        raise
+    w.commit({"key": key, "metrics": m})
+    return store.open(name, unit, key), m
+
+
+def render(refined, retargeted, out: Path) -> Path:
+    """Close-up of the most closed grasp (highest Q-hat) of a clip: refined | IK-only."""
+    import mujoco
+
+    from sim.render import CameraConfig, Renderer, save_png
+    from sim.scene import build
+
+    q_ref, q_ik_body = np.asarray(refined["robot_qpos"]), np.asarray(retargeted["qpos"], dtype=np.float64)
+    from sim.grasp.refine import arm_hand_x, full_robot_qpos
+
+    q_ik = full_robot_qpos(q_ik_body, arm_hand_x(q_ik_body, np.asarray(retargeted["finger_qpos"], dtype=np.float64)))
+    valid = np.asarray(refined["qhat_valid"])
+    t = int(np.argmax(np.where(valid, np.asarray(refined["qhat"]), -np.inf)))
+    pose = np.asarray(retargeted["object_pose"], dtype=np.float64)[t]
+    sc = build(object=refined.attrs["object"], table=False)
+    d = mujoco.MjData(sc.model)
+    images = []
+    palm = sc.model.site("left_hand_palm_center").id
+    with Renderer(sc.model, width=480, height=480) as r:
+        for q in (q_ref[t], q_ik[t]):
+            d.qpos[: len(q)] = q
+            d.qpos[sc.object_qpos_adr : sc.object_qpos_adr + 7] = pose
+            mujoco.mj_forward(sc.model, d)
+            look = tuple(float(v) for v in d.site_xpos[palm])
+            images.append(r.render(d, CameraConfig(lookat=look, distance=0.55, azimuth=200.0, elevation=-25.0)))
+    log.info("rendered frame %d", t)
+    return save_png(np.concatenate(images, axis=1), out)
+
+
+def measure(clips: tuple[str, ...], render_to: Path | None = None) -> dict[str, dict]:
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        store = ArtifactStore(tmp)
+        lp = load.Params()
+        plans = {u.name: u for u in load.units(lp, {})}
+        for clip in clips:
+            w = store.writer("load", clip, "l" * 64)
+            w.commit({"key": "l" * 64, "metrics": load.run(Inputs(plans[clip], {}), lp, w)})
+            la = store.open("load", clip, "l" * 64)
+            ra, _ = _run(store, retarget, "retarget", clip, {"load": la}, retarget.Params())
+            fa, m = _run(store, refine_hands, "refine_hands", clip, {"retarget": ra, "load": la},
+                         refine_hands.Params())
+            results[clip] = m
+            if render_to is not None and clip == clips[0]:
+                render(fa, ra, render_to)
+    return results
+
+
+def _ok(v, t) -> str:
+    if t is None or v is None:
+        return ""
+    op, x = t
+    return "ok" if (v >= x if op == ">=" else v <= x) else "MISS"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--clips", nargs="+", default=list(CLIPS))
+    ap.add_argument("--render", type=Path, default=None, help="write the refined-vs-IK close-up PNG here")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    res = measure(tuple(args.clips), args.render)
+    head = f"{'metric':<22}{'target':>10}" + "".join(f"{c:>24}" for c in res)
+    print(head)
+    print("-" * len(head))
+    for k, t in TARGETS.items():
+        tgt = "" if t is None else f"{t[0]} {t[1]:g}"
+        cells = ""
+        for c in res:
+            v = res[c].get(k)
+            s = "n/a" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))
+            cells += f"{s + ' ' + _ok(v, t):>24}"
+        print(f"{k:<22}{tgt:>10}{cells}")
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()

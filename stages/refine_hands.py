@@ -1,0 +1,163 @@
+"""Stage ``refine_hands`` (per clip): contact-aware arm + finger refinement with force closure.
+
+Inputs: the ``retarget`` artifact (body qpos, object trajectory) and the ``load``
+artifact (SMPL-H joints incl. fingers, contact labels) of one clip. Per frame
+the 14 arm joints and the 12 actuated finger joints are refined by one casadi /
+IPOPT NLP built once and warm-started frame to frame (:mod:`sim.grasp.problem`):
+fingertips onto the object-surface points nearest the human fingertips,
+differentiable Ferrari-Canny force closure, penetration, hand-hand/hand-torso
+clearance, near the IK arm pose, smooth in time. **Pelvis pose, legs and waist
+are the IK values, bit for bit.**
+
+Output artifact (world frame z up, metres, radians, quaternions w x y z):
+
+===========================  ==================================================
+``qpos (T, 36)``             root + ``names.BODY_JOINTS`` as in retarget, the 14
+                             arm joints refined
+``finger_actuated (T, 12)``  ``names.HAND_ACTUATED`` (what a controller drives)
+``finger_qpos (T, 24)``      ``names.HAND_JOINTS``: actuated + coupled, derived
+                             with ``inspire_hand.couple``
+``robot_qpos (T, 60)``       the full robot qpos in ``names.ROBOT_JOINTS`` order
+``tip_label (T, 10)``        fingertip contact labels (``names.FINGERTIP_SITES``)
+``tip_target/tip_normal``    surface targets and outward normals (T, 10, 3)
+``tip_pos (T, 10, 3)``       refined fingertip positions
+``tip_sdf (T, 10)``          signed distance of each fingertip to the surface (m)
+``qhat (T,)``                Q-hat at the solution; ``qhat_valid`` marks solved frames
+``qfc_exact (T,)``           exact Q_FC on the subsample ``qfc_evaluated``
+``status (T,)``              0 pass-through (no contact), 1 solved, 2 solver failed
+                             (IK solution kept); attrs ``codes``
+``wrist_shift (T, 2)``       refined vs IK wrist distance (m)
+===========================  ==================================================
+
+Table ``frames``: per-frame status, IPOPT return status and iterations, Q-hat,
+Q_FC, tip distances. Table ``hold``: the physics hold trials.
+Metrics: ``sim.grasp.metrics.METRIC_KEYS``.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pandas as pd
+from pydantic import Field
+
+from pipeline.stage import Inputs, Metrics, StageError, StageParams
+from pipeline.store import ArtifactWriter
+from sim import objects
+from sim.grasp.hold import HoldConfig, build_scene, hold_pose
+from sim.grasp.metrics import METRIC_KEYS, hold_frames, refine_metrics, wrist_shift
+from sim.grasp.problem import ProblemConfig
+from sim.grasp.refine import STATUS, RefineConfig, full_robot_qpos, refine_clip
+from sim.robot import names
+from sim.robot.inspire_hand import couple
+
+__all__ = ["Params", "run", "HEADLINE", "SCHEMA"]
+
+log = logging.getLogger(__name__)
+
+HEADLINE = ("qfc_positive_frac", "tip_dist_mean_mm", "hold_rate", "fps")
+SCHEMA = "weave.refine_hands/1"
+
+
+class Params(StageParams):
+    la: float = Field(50.0, ge=0, description="fingertip-to-target weight (per m)")
+    lq: float = Field(1.0, ge=0, description="force-closure weight")
+    lp: float = Field(1000.0, ge=0, description="penetration weight (per m)")
+    lc: float = Field(0.0, ge=0, description="finger-capsule penetration weight (per m); 0: off (it costs tip accuracy)")
+    w_arm: float = Field(1.0, ge=0, description="stay near the IK arm pose (per rad^2)")
+    w_smooth: float = Field(2.0, ge=0, description="smoothness to the previous frame (per rad^2)")
+    max_iter: int = Field(20, ge=1, description="IPOPT iterations per frame")
+    exact_stride: int = Field(1, ge=1, description="exact Q_FC on every n-th contact frame")
+    hold_frames: int = Field(20, ge=0, description="contact frames for the physics hold check (0: skip)")
+    squeeze_n: float = Field(60.0, ge=0, description="hold check: palm squeeze force (N)")
+    finger_squeeze: float = Field(0.3, ge=0, description="hold check: finger closure beyond the pose (rad)")
+
+
+def _config(p: Params) -> RefineConfig:
+    return RefineConfig(problem=ProblemConfig(la=p.la, lq=p.lq, lp=p.lp, lc=p.lc, w_arm=p.w_arm, w_smooth=p.w_smooth,
+                                              max_iter=p.max_iter), exact_stride=p.exact_stride)
+
+
+def run(inputs: Inputs, params: Params, out: ArtifactWriter, *, config: RefineConfig | None = None) -> Metrics:
+    """``config`` overrides the refinement config built from ``params`` (tests inject failures with it)."""
+    unit = inputs.unit.name
+    rt, ld = inputs.one("retarget"), inputs.one("load")
+    obj_name = str(rt.attrs.get("object"))
+    if obj_name not in objects.names():
+        raise StageError(f"{unit}: object {obj_name!r} is not in the object library")
+    try:
+        qpos = np.asarray(rt["qpos"], dtype=np.float64)
+        fingers = np.asarray(rt["finger_qpos"], dtype=np.float64)
+        obj_pose = np.asarray(rt["object_pose"], dtype=np.float64)
+        joints = np.asarray(ld["joints"], dtype=np.float64)
+        contact = np.asarray(ld["contact"])
+        joint_names = tuple(ld.attrs["joint_names"])
+    except KeyError as e:
+        raise StageError(f"{unit}: input artifact lacks {e}") from e
+    if not (qpos.shape[0] == joints.shape[0] == obj_pose.shape[0]):
+        raise StageError(f"{unit}: frame counts differ (retarget {qpos.shape[0]}, load {joints.shape[0]})")
+    if not np.all(np.isfinite(qpos)):
+        raise StageError(f"{unit}: retarget qpos has non-finite values")
+    obj = objects.get(obj_name)
+    res = refine_clip(qpos, fingers, obj_pose, joints, contact, joint_names, obj, config or _config(params))
+
+    n_arm = len(names.ARM_JOINTS)
+    q_out = qpos.copy()
+    arm_idx = [7 + names.BODY_JOINTS.index(j) for j in names.ARM_JOINTS]
+    q_out[:, arm_idx] = res.x[:, :n_arm]
+    act = res.x[:, n_arm:]
+    robot_q = full_robot_qpos(qpos, res.x)
+    robot_q_ik = full_robot_qpos(qpos, res.x_ik)
+    lab = res.targets.label
+
+    hold, hold_ik, rows = None, None, []
+    if params.hold_frames > 0 and lab.any():
+        scene = build_scene(obj_name)
+        hcfg = HoldConfig(squeeze_n=params.squeeze_n, finger_squeeze=params.finger_squeeze)
+        hold, hold_ik = [], []
+        for t in hold_frames(lab, params.hold_frames):
+            hands = (bool(lab[t, :5].any()), bool(lab[t, 5:].any()))
+            a = hold_pose(scene, robot_q[t], obj_pose[t], hands, hcfg)
+            b = hold_pose(scene, robot_q_ik[t], obj_pose[t], hands, hcfg)
+            hold.append(a.success), hold_ik.append(b.success)
+            rows.append({"frame": int(t), "held": a.success, "move_m": a.displacement, "rot_rad": a.rotation,
+                         "held_ik": b.success, "move_ik_m": b.displacement, "rot_ik_rad": b.rotation})
+
+    f32 = np.float32
+    out.array("qpos", q_out, attrs={"layout": "root xyz (m), root wxyz, BODY_JOINTS (rad)", "frame": "world",
+                                    "joints": list(names.BODY_JOINTS), "refined": list(names.ARM_JOINTS)})
+    out.array("finger_actuated", act, attrs={"joints": list(names.HAND_ACTUATED)})
+    out.array("finger_qpos", couple(act), attrs={"joints": list(names.HAND_JOINTS),
+                                                 "note": "actuated + coupled (inspire_hand.couple)"})
+    out.array("robot_qpos", robot_q, attrs={"layout": "root xyz, root wxyz, ROBOT_JOINTS (qpos order)"})
+    out.array("tip_label", lab, attrs={"sites": list(names.FINGERTIP_SITES)})
+    out.array("tip_target", res.targets.target.astype(f32), attrs={"sites": list(names.FINGERTIP_SITES), "units": "m"})
+    out.array("tip_normal", res.targets.normal.astype(f32), attrs={"sites": list(names.FINGERTIP_SITES)})
+    out.array("tip_pos", res.tip_pos.astype(f32), attrs={"sites": list(names.FINGERTIP_SITES), "units": "m"})
+    out.array("tip_sdf", res.tip_sdf.astype(f32), attrs={"sites": list(names.FINGERTIP_SITES), "units": "m"})
+    solved = np.isfinite(res.qhat)
+    evaluated = np.isfinite(res.qfc_exact)
+    out.array("qhat", np.where(solved, res.qhat, 0.0).astype(f32), attrs={"valid": "qhat_valid"})
+    out.array("qhat_valid", solved, attrs={"note": "False where not solved (pass-through or failed)"})
+    out.array("qfc_exact", np.where(evaluated, res.qfc_exact, 0.0).astype(f32),
+              attrs={"valid": "qfc_evaluated", "note": "-1: no labelled tip within tip_contact_tol"})
+    out.array("qfc_evaluated", evaluated, attrs={"note": "the exact-LP subsample"})
+    out.array("status", res.status, attrs={"codes": list(STATUS)})
+    out.array("wrist_shift", wrist_shift(qpos, res).astype(f32), attrs={"links": ["left", "right"], "units": "m"})
+    out.attrs(schema=SCHEMA, clip=inputs.unit.clip, fps=float(rt.attrs.get("fps", 30.0)), object=obj_name,
+              joint_names=list(names.BODY_JOINTS), finger_joint_names=list(names.HAND_JOINTS),
+              finger_actuated_names=list(names.HAND_ACTUATED), fingertip_sites=list(names.FINGERTIP_SITES),
+              quat_convention="wxyz", frame="world, z up, metres",
+              finger_output="12 actuated (finger_actuated) and all 24 (finger_qpos, coupled derived)")
+    out.table("frames", pd.DataFrame({
+        "status": [STATUS[s] for s in res.status], "solver": res.solver_status, "iterations": res.iterations,
+        "qhat": res.qhat, "qfc_exact": res.qfc_exact, "n_labels": lab.sum(axis=1),
+        "tip_dist_mean_m": np.where(lab.any(axis=1), np.abs(np.where(lab, res.tip_sdf, 0)).sum(1)
+                                    / np.maximum(lab.sum(1), 1), np.nan)}))
+    if rows:
+        out.table("hold", pd.DataFrame(rows))
+    m = refine_metrics(qpos, res, None if hold is None else np.array(hold), None if hold_ik is None else np.array(hold_ik))
+    metrics = {k: m[k] for k in METRIC_KEYS}
+    log.info("%s: %s", unit, metrics)
+    return metrics

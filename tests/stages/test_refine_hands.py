@@ -1,0 +1,134 @@
+"""The `refine_hands` stage end to end on a real clip: fixed pelvis and legs, pass-through, failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.stage import Inputs, UnitPlan
+from pipeline.store import ArtifactStore
+from sim.grasp import problem as grasp_problem
+from sim.grasp.metrics import METRIC_KEYS
+from sim.grasp.problem import relaxed_fingers
+from sim.grasp.refine import RefineConfig
+from sim.robot import names
+from stages import load, refine_hands, retarget
+
+CLIP = "sub10_largebox_049"
+SOLVE = slice(60, 100)  # frames kept for a fast run (contact and no-contact ones)
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return ArtifactStore(str(tmp_path_factory.mktemp("refine") / "arts"))
+
+
+def _commit(store, stage, name, unit, inputs, params, key, **kw):
+    u = UnitPlan(name=unit, clip=unit, inputs={k: [unit] for k in inputs})
+    w = store.writer(name, unit, key)
+    try:
+        m = stage.run(Inputs(u, {k: {unit: a} for k, a in inputs.items()}), params, w, **kw)
+    except Exception:
+        w.abort()
+        raise
+    w.commit({"key": key, "metrics": m})
+    return store.open(name, unit, key), m
+
+
+class _Sliced:
+    """An artifact view with the frame axis cut to ``SOLVE`` (keeps the test fast)."""
+
+    def __init__(self, art):
+        self._a, self.attrs = art, art.attrs
+
+    def __getitem__(self, k):
+        return np.asarray(self._a[k])[SOLVE]
+
+
+@pytest.fixture(scope="module")
+def run(store, monkeypatch_module):
+    lp = load.Params()
+    plan = {u.name: u for u in load.units(lp, {})}[CLIP]
+    w = store.writer("load", CLIP, "l" * 64)
+    w.commit({"key": "l" * 64, "metrics": load.run(Inputs(plan, {}), lp, w)})
+    la = store.open("load", CLIP, "l" * 64)
+    ra, _ = _commit(store, retarget, "retarget", CLIP, {"load": la}, retarget.Params(), "r" * 64)
+    rs, ls = _Sliced(ra), _Sliced(la)
+    label_frames = np.flatnonzero((np.asarray(ls["contact"]) == 1).any(axis=1))
+    inject = int(label_frames[len(label_frames) // 2])
+    builds = []
+    orig = grasp_problem.GraspProblem.__init__
+
+    def counting(self, *a, **k):
+        builds.append(1)
+        orig(self, *a, **k)
+
+    monkeypatch_module.setattr(grasp_problem.GraspProblem, "__init__", counting)
+    params = refine_hands.Params(hold_frames=4)
+    cfg = RefineConfig(problem=refine_hands._config(params).problem, inject_failure=(inject,))
+    art, m = _commit(store, refine_hands, "refine_hands", CLIP, {"retarget": rs, "load": ls}, params, "f" * 64,
+                     config=cfg)
+    return art, m, rs, inject, builds
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    mp = pytest.MonkeyPatch()
+    yield mp
+    mp.undo()
+
+
+def test_end_to_end_outputs_and_metrics(run):
+    art, m, rs, _, builds = run
+    t = SOLVE.stop - SOLVE.start
+    assert art["qpos"].shape == (t, 36) and art["finger_actuated"].shape == (t, 12)
+    assert art["finger_qpos"].shape == (t, 24) and art["robot_qpos"].shape == (t, names.NQ_ROBOT)
+    assert art["tip_label"].shape == (t, 10) and art["status"].shape == (t,)
+    assert list(m) == list(METRIC_KEYS)
+    assert builds == [1]  # the NLP is built once for the clip, never per frame
+    for k in ("qpos", "finger_qpos", "robot_qpos", "qhat", "qfc_exact", "tip_sdf"):
+        assert np.all(np.isfinite(art[k])), k
+    ok = np.asarray(art["status"]) == 1
+    assert ok.sum() > 10
+    assert m["tip_dist_mean_mm"] < 10
+    assert m["qfc_positive_frac"] >= 0.7
+    assert m["hold_rate"] is not None and m["hold_rate_ik"] is not None
+    assert len(art.table("frames")) == t and len(art.table("hold")) == 4
+
+
+def test_pelvis_legs_and_waist_stay_exactly_at_ik(run):
+    art, _, rs, _, _ = run
+    q, q_ik = np.asarray(art["qpos"]), np.asarray(rs["qpos"])
+    fixed = [0, 1, 2, 3, 4, 5, 6] + [7 + names.BODY_JOINTS.index(j) for j in names.LEG_JOINTS + names.WAIST_JOINTS]
+    assert np.array_equal(q[:, fixed], q_ik[:, fixed])
+    arm = [7 + names.BODY_JOINTS.index(j) for j in names.ARM_JOINTS]
+    assert np.abs(q[:, arm] - q_ik[:, arm]).max() > 1e-3  # the arms did move
+
+
+def test_no_contact_frames_pass_through_relaxed_and_are_counted(run):
+    art, m, rs, _, _ = run
+    status = np.asarray(art["status"])
+    lab = np.asarray(art["tip_label"])
+    passed = ~lab.any(axis=1)
+    assert passed.any(), "the slice must contain no-contact frames"
+    assert np.all(status[passed] == 0) and m["pass_frames"] == int(passed.sum())
+    # pass-through: relaxed fingers and the IK arms, except where the relaxed hand would be
+    # inside the object (then one label-free solve moves it out; solver status "pass/...")
+    plain = passed & np.array([s == "pass" for s in art.table("frames")["solver"]])
+    assert plain.any()
+    np.testing.assert_allclose(np.asarray(art["finger_actuated"])[plain], np.tile(relaxed_fingers(), (plain.sum(), 1)))
+    arm = [7 + names.BODY_JOINTS.index(j) for j in names.ARM_JOINTS]
+    np.testing.assert_array_equal(np.asarray(art["qpos"])[plain][:, arm], np.asarray(rs["qpos"])[plain][:, arm])
+    # outside the injected failure (which keeps the IK hand, penetrating or not) no fingertip is inside
+    sdf = np.asarray(art["tip_sdf"])[status != 2]
+    assert -sdf.min() < 3e-3, (np.unravel_index(np.argmin(sdf), sdf.shape), sdf.min())
+
+
+def test_a_solver_failure_keeps_ik_and_is_flagged(run):
+    art, m, rs, inject, _ = run
+    status = np.asarray(art["status"])
+    assert status[inject] == 2 and m["failed_frames"] == 1
+    arm = [7 + names.BODY_JOINTS.index(j) for j in names.ARM_JOINTS]
+    np.testing.assert_array_equal(np.asarray(art["qpos"])[inject, arm], np.asarray(rs["qpos"])[inject, arm])
+    assert not np.asarray(art["qhat_valid"])[inject]
+    assert art.table("frames")["status"][inject] == "failed"
