@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import time
 import textwrap
 
 import pytest
@@ -42,6 +43,11 @@ def test_flow_runs_and_second_run_is_cached(tmp_path, harness):
             arts = await client.read_artifacts()
             return sorted(r.state.name for r in runs), [a.key for a in arts]
 
-    names, artifact_keys = asyncio.run(task_states())
+    # the API records task states asynchronously: wait (bounded) until both are final
+    for _ in range(50):
+        names, artifact_keys = asyncio.run(task_states())
+        if "Running" not in names and "Pending" not in names:
+            break
+        time.sleep(0.2)
     assert names == ["Cached", "Cached"]
     assert "load-metrics" in artifact_keys

@@ -9,6 +9,8 @@ import pytest
 
 from pipeline.stage import Inputs, StageError, UnitPlan
 from pipeline.store import ArtifactStore
+from sim import objects
+from sim.geometry import ObjectSDF
 from sim.kinematics import RobotKinematics
 from sim.robot import names
 from sim.transforms import quat_from_yaw
@@ -40,7 +42,15 @@ def _reference(clip: str, n: int = 61) -> FakeApproach:
     obj = np.zeros((n, 7))
     obj[:, 3] = 1.0
     obj[:, :3] = palm + np.array([0.0, 3.0, 0.0])  # far away ...
-    obj[30:, :3] = palm[30:] + np.array([0.0, 0.255, 0.0])  # ... then the box's -y face ~1 cm from the palm frame
+    # ... then, from frame 30, the box centred on the palm side with the palm frame 1 cm from its surface
+    # (solved on the box's SDF, so the fixture does not depend on the exact standing pose placo returns)
+    sdf = ObjectSDF(objects.get("largebox"))
+    u = np.array([0.0, 1.0, 0.0])
+    t = np.full(n, 0.2)
+    for _ in range(8):
+        dist = sdf.sdf(-(u[None] * t[:, None]))  # palm in the (identity-oriented) object frame
+        t += 0.01 - dist
+    obj[30:, :3] = palm[30:] + u * t[30:, None]
     phase = np.r_[np.zeros(30, np.int8), np.ones(n - 30, np.int8)]
     arrays = {"qpos": q, "finger_qpos": np.zeros((n, 24)), "object_pose": obj, "phase": phase}
     attrs = {"fps": FPS, "object": "largebox", "seam_index": 30, "split": None, "backend": "lipm", "clip": clip}
