@@ -33,7 +33,6 @@ link names, thresholds. Metrics: label statistics.
 
 from __future__ import annotations
 
-import fnmatch
 import logging
 from collections.abc import Sequence
 
@@ -48,6 +47,7 @@ from sim.geometry.sdf import object_sdf
 from sim.kinematics import RobotKinematics
 from sim.resample import ResampleGrid
 from sim.robot import names
+from sim.split import split_of
 from sim.transforms import quat_conj, quat_mul, quat_rotate, quat_to_axis_angle
 
 __all__ = ["Params", "run", "HEADLINE", "SCHEMA", "resample_reference"]
@@ -157,7 +157,7 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     out.array("contact_label", lab, attrs={"links": list(links), "values": "1 contact, 0 ambiguous, -1 far"})
     out.array("hand_expected_contact", hand, attrs={"hands": list(names.SIDES)})
     out.array("phase", ph.astype(np.int8), attrs={"values": {"0": "prefix", "1": "interaction"}})
-    split = "test" if any(fnmatch.fnmatchcase(inputs.unit.clip, p) for p in params.test_clips) else "train"
+    split = split_of(inputs.unit.clip, params.test_clips)
     if a.get("split") not in (None, split):
         log.warning("%s: approach split %r differs from annotate's %r (test_clips differ)", unit, a.get("split"), split)
     out.attrs(schema=SCHEMA, clip=inputs.unit.clip, split=split, object=obj_name, fps=params.fps,

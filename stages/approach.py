@@ -43,7 +43,6 @@ distance, start, attempt, fps, joint names, object. Metrics: the gate figures
 
 from __future__ import annotations
 
-import fnmatch
 import hashlib
 import logging
 from collections.abc import Mapping, Sequence
@@ -54,11 +53,12 @@ from pydantic import Field
 from pipeline.stage import Inputs, Metrics, StageError, StageParams, UnitPlan, UnitRejected
 from pipeline.store import ArtifactWriter
 from sim.robot import names
+from sim.split import split_of
 from sim.walk import (GATE_KEYS, ApproachRequest, BackendUnavailable, GateConfig, Interaction, SeamConfig, StartConfig,
                       failed_gates, get_backend, measure_prefix, object_footprint, select_seam, stratified_starts)
 from sim.walk.seam import stance_frame
 
-__all__ = ["Params", "run", "units", "HEADLINE", "SCHEMA", "SOURCE_STAGE", "split_of"]
+__all__ = ["Params", "run", "units", "HEADLINE", "SCHEMA", "SOURCE_STAGE"]
 
 log = logging.getLogger(__name__)
 
@@ -79,11 +79,6 @@ class Params(StageParams):
     max_retries: int = Field(3, ge=0, le=10)
     seam_window_s: float = Field(0.5, gt=0.0, le=3.0,
                                  description="the seam frame is chosen in the clip's first seam_window_s seconds")
-
-
-def split_of(clip: str, test_clips: Sequence[str]) -> str:
-    """``"test"`` when ``clip`` matches one of the globs, else ``"train"``."""
-    return "test" if any(fnmatch.fnmatchcase(clip, g) for g in test_clips) else "train"
 
 
 def units(params: Params, upstream: Mapping[str, Sequence[UnitPlan]]) -> list[UnitPlan]:
