@@ -40,7 +40,7 @@ from .footsteps import place_footsteps
 from .measure import full_qpos, sole_frames
 from .seam import stance_frame
 from .path import PathConfig, plan_path
-from .placo_robot import make_robot, mjcf_joint_limits
+from .placo_robot import make_robot, mjcf_joint_limits, placo_session
 
 __all__ = ["LipmConfig", "LipmBackend", "object_footprint"]
 
@@ -184,6 +184,11 @@ class LipmBackend:
         return com, np.asarray(seam[3:7], dtype=np.float64)
 
     def generate(self, request: ApproachRequest) -> ApproachResult:
+        """One walk-up prefix; deterministic for a request (placo's RNG is seeded with ``request.seed``)."""
+        with placo_session(request.seed):
+            return self._generate(request)
+
+    def _generate(self, request: ApproachRequest) -> ApproachResult:
         import placo
 
         t0 = time.perf_counter()

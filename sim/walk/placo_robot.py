@@ -15,6 +15,9 @@ from __future__ import annotations
 import hashlib
 import re
 import tempfile
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
 
@@ -24,7 +27,7 @@ from sim import assets
 from sim.kinematics import robot_model
 from sim.robot import names
 
-__all__ = ["SOLE_OFFSET", "URDF_RELATIVE", "placo_urdf", "make_robot", "mjcf_joint_limits"]
+__all__ = ["SOLE_OFFSET", "URDF_RELATIVE", "placo_urdf", "make_robot", "mjcf_joint_limits", "placo_session"]
 
 URDF_RELATIVE = "models/g1/g1_29dof.urdf"
 #: Sole frame offset (x, y, z) in metres from ``{side}_ankle_roll_link``.
@@ -78,3 +81,20 @@ def make_robot():
     for j, (lo, hi) in mjcf_joint_limits().items():
         robot.set_joint_limits(j, lo, hi)
     return robot
+
+
+_PLACO_LOCK = threading.Lock()
+
+
+@contextmanager
+def placo_session(seed: int) -> Iterator[None]:
+    """Run placo code deterministically: placo draws from one process-global RNG
+    (e.g. configuration noise inside ``WalkTasks.reach_initial_pose``), so the
+    same request gave poses up to 0.1 rad apart depending on what ran before in
+    the process. This seeds it and holds a lock so threads cannot interleave
+    their draws."""
+    import placo
+
+    with _PLACO_LOCK:
+        placo.seed(int(seed) % (2**31))
+        yield

@@ -15,7 +15,7 @@ from sim.robot import names
 from sim.transforms import mat_to_quat
 
 from .backend import Interaction
-from .placo_robot import make_robot
+from .placo_robot import make_robot, placo_session
 
 __all__ = ["standing_interaction"]
 
@@ -24,16 +24,17 @@ def standing_interaction(n: int = 30, com_height: float = 0.6, box_ahead_m: floa
                          reach_rad: float = 0.0, fps: float = 30.0) -> Interaction:
     import placo
 
-    robot = make_robot()
-    for side in names.SIDES:
-        for j, v in (("hip_pitch", -0.3), ("knee", 0.6), ("ankle_pitch", -0.3)):
-            robot.set_joint(f"{side}_{j}_joint", v)
-    solver = placo.KinematicsSolver(robot)
-    tasks = placo.WalkTasks()
-    tasks.initialize_tasks(solver, robot)
-    t = np.eye(4)
-    t[1, 3] = 0.11  # the left sole; the right one 0.22 m to its right
-    tasks.reach_initial_pose(t, 0.22, com_height, 0.0)
+    with placo_session(0):
+        robot = make_robot()
+        for side in names.SIDES:
+            for j, v in (("hip_pitch", -0.3), ("knee", 0.6), ("ankle_pitch", -0.3)):
+                robot.set_joint(f"{side}_{j}_joint", v)
+        solver = placo.KinematicsSolver(robot)
+        tasks = placo.WalkTasks()
+        tasks.initialize_tasks(solver, robot)
+        t = np.eye(4)
+        t[1, 3] = 0.11  # the left sole; the right one 0.22 m to its right
+        tasks.reach_initial_pose(t, 0.22, com_height, 0.0)
     tb = robot.get_T_world_fbase()
     row = np.r_[tb[:3, 3], mat_to_quat(tb[:3, :3]), [robot.get_joint(j) for j in names.BODY_JOINTS]]
     q = np.repeat(row[None], n, axis=0)

@@ -141,3 +141,11 @@ def test_seam_is_the_calm_double_support_frame_in_the_window():
     assert seam.index >= 7 and seam.both_feet and seam.root_speed_m_s < 1e-6
     late = select_seam(q, 30.0, SeamConfig(window_s=0.1))  # only frames 0-3 in the window: the least bad one
     assert late.index <= 3 and not late.both_feet
+
+
+def test_placo_poses_do_not_depend_on_process_history():
+    """placo draws from a global RNG; the backend and the fixtures seed it per call."""
+    a = standing_interaction(n=1).qpos[0]
+    make_robot().add_q_noise(0.1)  # unrelated placo use in between
+    b = standing_interaction(n=1).qpos[0]
+    np.testing.assert_array_equal(a, b)
