@@ -167,6 +167,7 @@ class ArtifactWriter:
         self._arrays: list[str] = []
         self._tables: list[str] = []
         self._closed = False
+        self._scratch: Path | None = None
 
     # -- content ----------------------------------------------------------
     @property
@@ -232,6 +233,19 @@ class ArtifactWriter:
             raise ValueError(f"bad artifact file name {name!r}")
         return self.dir / name
 
+    def scratch_dir(self) -> Path:
+        """A local folder keyed by this artifact's content key that survives a crashed or killed
+        run and is deleted when the artifact is committed: resumable stages (training) keep their
+        checkpoints here, so re-running the same key continues where the last attempt stopped."""
+        if self._scratch is None:
+            if self.store.local:
+                p = Path(self.store.path(self.stage, self.unit, self.key)).parent / f".scratch-{self.key[:16]}"
+            else:
+                p = Path(tempfile.gettempdir()) / "weave-scratch" / self.stage / self.unit / self.key[:16]
+            p.mkdir(parents=True, exist_ok=True)
+            self._scratch = p
+        return self._scratch
+
     # -- publication ------------------------------------------------------
     def commit(self, manifest: Mapping[str, Any]) -> str:
         """Write the manifest last and publish; returns the artifact path."""
@@ -259,6 +273,8 @@ class ArtifactWriter:
             fs.put_file(str(self.dir / MANIFEST), f"{final}/{MANIFEST}")
             shutil.rmtree(self.dir, ignore_errors=True)
         self._closed = True
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
         return final
 
     def abort(self) -> None:
