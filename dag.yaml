@@ -58,6 +58,34 @@ stages:
     inputs: [annotate]
     description: index of all references by split; per-object counts and hours
 
+  train:
+    module: stages.train
+    kind: dataset
+    inputs: [annotate]
+    description: one PPO tracking policy over all train references and objects (SimBaV2, Muon + AdamW)
+    params:
+      worlds: 4096
+      backend: warp
+      iterations: 100000
+      steps_per_env: 24
+      epochs: 5
+      minibatches: 4
+      network: simbav2
+      optimizer: muon
+      actor_hidden: 512      # the paper's sizes; the smoke profile shrinks them for a CPU
+      actor_blocks: 1
+      critic_hidden: 1024
+      critic_blocks: 2
+      checkpoint_every: 500
+
+  evaluate:
+    module: stages.evaluate
+    kind: dataset
+    inputs: [train, annotate]
+    description: success, progress and tracking errors of the trained and the untrained policy, per split and object
+
 profiles:
-  smoke: {}                # CPU, a few minutes: what `make run` uses
-  full: {}                 # GPU machine, full training budgets
+  smoke:                   # CPU, a few minutes: what `make run` uses
+    train: {backend: cpu, worlds: 64, iterations: 30, actor_hidden: 256, critic_hidden: 512, critic_blocks: 1,
+            checkpoint_every: 10}
+  full: {}                 # GPU machine (mujoco_warp), the paper's sizes, 100k iterations

@@ -1,0 +1,170 @@
+"""Stage ``evaluate`` (whole dataset): the trained and the untrained policy on every reference of both splits.
+
+Protocol (the paper's): deterministic actions (the Gaussian's mean), every
+reference of a split from its first frame, no reset noise, no randomisation,
+one episode per reference, no automatic reset. Success: the episode reaches the
+reference's last frame without a termination. Progress: executed frames /
+reference frames (``(t_end) / (T − 1)``). Errors use the clip-balanced average
+``⟨z⟩ = (1/N) Σ_i (1/T_i) Σ_t z_{i,t}`` over the frames each episode executed
+(see :meth:`sim.env.tracking.TrackingEnv.tracking_errors` for each ``z``):
+``E_anchor_p_cm``, ``E_anchor_R_deg`` (pelvis), ``E_body_p_cm``,
+``E_body_R_deg`` (tracked links, world frame), ``E_joint_q`` (rad),
+``E_joint_qd`` (rad/s) (41 actuated joints), ``E_obj_p_cm``, ``E_obj_R_deg``;
+``reward_per_step`` the mean step reward.
+
+Inputs: the ``train`` artifact (``policy.pt`` and ``policy_init.pt``) and every
+``annotate`` artifact. Outputs (Parquet): ``per_reference`` (policy, split,
+reference, object, frames, executed frames, success, progress, termination,
+errors), ``per_object`` and ``summary`` (policy × split [× object]). Metrics:
+``{policy: {split: {success_rate, progress_rate, E_…}}}``, ``per_object`` rows,
+and flat headline keys ``success_rate_<split>``/``progress_rate_<split>`` of the
+trained policy.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+import torch
+from pydantic import Field
+
+from pipeline.stage import Inputs, Metrics, StageError, StageParams
+from pipeline.store import ArtifactWriter
+from policies.actor_critic import ActorCritic
+from sim.env.config import EnvConfig
+from sim.env.references import ReferenceBank, ReferenceError
+from sim.env.tracking import TrackingEnv
+from stages.policy_io import load_artifact_policy
+
+__all__ = ["Params", "run", "HEADLINE", "SCHEMA", "ERRORS", "evaluate_policy", "summarise", "POLICIES"]
+
+log = logging.getLogger(__name__)
+
+SCHEMA = "weave.evaluate/1"
+HEADLINE = ("success_rate_train", "success_rate_test", "progress_rate_train", "progress_rate_test")
+ERRORS = ("E_anchor_p_cm", "E_anchor_R_deg", "E_body_p_cm", "E_body_R_deg", "E_joint_q", "E_joint_qd",
+          "E_obj_p_cm", "E_obj_R_deg")
+POLICIES = {"trained": "policy.pt", "untrained": "policy_init.pt"}
+SPLITS = ("train", "test")
+
+
+class Params(StageParams):
+    backend: Literal["cpu", "warp"] = "cpu"
+    threads: int = Field(2, gt=0)
+    max_seconds: float | None = Field(None, gt=0, description="cap on each episode's length (None: whole reference)")
+    policies: list[Literal["trained", "untrained"]] = ["trained", "untrained"]
+
+
+@torch.no_grad()
+def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None = None) -> pd.DataFrame:
+    """One deterministic episode per world (its fixed reference, from frame 0); a row per world."""
+    n, b = env.num_envs, env.bank
+    obs = env.reset()
+    alive = torch.ones(n, dtype=torch.bool)
+    sums = {k: torch.zeros(n, dtype=torch.float64) for k in ERRORS}
+    reward = torch.zeros(n, dtype=torch.float64)
+    count = torch.zeros(n, dtype=torch.long)
+    success = torch.zeros(n, dtype=torch.bool)
+    end_t = torch.zeros(n, dtype=torch.long)
+    reason = np.array([""] * n, dtype=object)
+    limit = int(b.length.max()) if max_steps is None else max_steps
+    for _ in range(limit):
+        obs, r, term, trunc, info = env.step(model.act_deterministic(obs.actor))
+        err = env.tracking_errors()
+        for k in ERRORS:
+            sums[k] += torch.where(alive, err[k].double(), 0.0)
+        reward += torch.where(alive, r.double(), 0.0)
+        count += alive.long()
+        done = alive & (term | trunc | (count >= limit))
+        if done.any():
+            ids = torch.nonzero(done).flatten()
+            end_t[ids] = env.t[ids]
+            success[ids] = trunc[ids] & ~term[ids]
+            for i in ids.tolist():
+                if term[i]:
+                    fired = [k for k, v in info["terminations"].items() if bool(v[i])] or (["nan"] if info["nan"][i] else [])
+                    reason[i] = "+".join(fired)
+                else:
+                    reason[i] = "end_of_reference" if trunc[i] else "time_limit"
+            alive &= ~done
+        if not alive.any():
+            break
+    refs = env.world_refs.tolist()
+    frames = b.length[env.world_refs]
+    rows = {"reference": [b.units[r] for r in refs], "object": [b.objects[r] for r in refs],
+            "split": [b.splits[r] for r in refs], "frames": frames.tolist(), "executed_frames": end_t.tolist(),
+            "success": success.tolist(), "progress": (end_t.double() / (frames - 1).clamp(min=1).double()).tolist(),
+            "termination": list(reason), "reward_per_step": (reward / count.clamp(min=1)).tolist()}
+    for k in ERRORS:
+        rows[k] = (sums[k] / count.clamp(min=1)).tolist()
+    return pd.DataFrame(rows)
+
+
+def summarise(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """Clip-balanced means per group: success_rate, progress_rate, reward and the E terms."""
+    g = df.groupby(by, sort=True)
+    out = pd.DataFrame({"references": g.size(), "success_rate": g.success.mean(), "progress_rate": g.progress.mean(),
+                        "reward_per_step": g.reward_per_step.mean()})
+    for k in ERRORS:
+        out[k] = g[k].mean()
+    return out.reset_index()
+
+
+def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
+    train = inputs.one("train")
+    arts = inputs.all("annotate")
+    per_ref = []
+    for split in SPLITS:
+        sel = {u: a for u, a in arts.items() if a.attrs.get("split") == split}
+        if not sel:
+            log.warning("evaluate: no references in split %r", split)
+            continue
+        try:
+            bank = ReferenceBank.from_artifacts(sel)
+        except ReferenceError as e:
+            raise StageError(str(e)) from e
+        env = TrackingEnv(bank, EnvConfig.evaluation(backend=params.backend, threads=params.threads),
+                          world_refs=list(range(bank.num_references)))
+        steps = int(round(params.max_seconds * bank.fps)) if params.max_seconds else None
+        try:
+            for pol in params.policies:
+                model, _ = load_artifact_policy(train, POLICIES[pol])
+                df = evaluate_policy(env, model, steps)
+                df.insert(0, "policy", pol)
+                per_ref.append(df)
+                log.info("evaluate %s/%s: success %.3f progress %.3f over %d references", pol, split,
+                         df.success.mean(), df.progress.mean(), len(df))
+        finally:
+            env.close()
+    if not per_ref:
+        raise StageError("evaluate: no references to evaluate")
+    refs = pd.concat(per_ref, ignore_index=True)
+    summary = summarise(refs, ["policy", "split"])
+    per_obj = summarise(refs, ["policy", "split", "object"])
+    out.table("per_reference", refs)
+    out.table("summary", summary)
+    out.table("per_object", per_obj)
+    out.attrs(schema=SCHEMA, errors=list(ERRORS), policies=list(params.policies), splits=list(SPLITS))
+    metrics: Metrics = {}
+    for r in summary.to_dict("records"):
+        metrics.setdefault(r["policy"], {})[r["split"]] = {k: _num(v) for k, v in r.items() if k not in ("policy", "split")}
+    metrics["per_object"] = [{k: _num(v) for k, v in r.items()} for r in per_obj.to_dict("records")]
+    for split in SPLITS:
+        s = metrics.get("trained", {}).get(split)
+        if s:
+            metrics[f"success_rate_{split}"] = s["success_rate"]
+            metrics[f"progress_rate_{split}"] = s["progress_rate"]
+    return metrics
+
+
+def _num(v):
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating, float)):
+        return float(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v

@@ -1,0 +1,114 @@
+"""Stages `train` and `evaluate` on constructed standing references (tiny networks, a few iterations)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import onnx
+import pytest
+
+from pipeline.local import run_unit
+from pipeline.stage import StageError, UnitPlan
+from pipeline.store import ArtifactStore
+from sim.env.standing import standing_reference
+from stages import evaluate, train
+from stages.policy_io import load_artifact_policy
+
+TINY = dict(worlds=4, iterations=3, steps_per_env=8, epochs=1, minibatches=2, network="mlp", optimizer="adamw",
+            actor_hidden=32, actor_blocks=1, critic_hidden=32, critic_blocks=1, latent=16, checkpoint_every=1)
+
+
+def _annotate(store, unit, obj, split, seconds):
+    arrays, attrs = standing_reference(obj, seconds=seconds)
+    w = store.writer("annotate", unit, f"{unit:<64}".replace(" ", "k")[:64])
+    for k, v in arrays.items():
+        w.array(k, np.asarray(v))
+    w.attrs(**{**attrs, "split": split})
+    w.commit({"key": w.key, "stage": "annotate", "unit": unit, "metrics": {}})
+    return store.open("annotate", unit, w.key)
+
+
+@pytest.fixture(scope="module")
+def store_and_refs(tmp_path_factory):
+    store = ArtifactStore(str(tmp_path_factory.mktemp("store")))
+    refs = {"a_train": _annotate(store, "a_train", "largebox", "train", 1.0),
+            "b_train": _annotate(store, "b_train", "smallbox", "train", 0.6),
+            "c_test": _annotate(store, "c_test", "smallbox", "test", 0.6)}
+    return store, refs
+
+
+def _train(store, refs, key="t" * 64, **over):
+    return run_unit(train, train.Params(**{**TINY, **over}), UnitPlan("all", "all"), {"annotate": refs}, store, key)
+
+
+def test_train_writes_policies_curves_and_onnx(store_and_refs):
+    store, refs = store_and_refs
+    art = _train(store, refs)
+    m = art.metrics
+    assert m["iterations"] == 3 and m["train_references"] == 2
+    curves = art.table("curves")
+    assert list(curves["iteration"]) == [1.0, 2.0, 3.0]
+    model, meta = load_artifact_policy(art, "policy.pt")
+    init, _ = load_artifact_policy(art, "policy_init.pt")
+    assert meta["joint_order"][0] == "left_hip_pitch_joint" and len(meta["action_scale"]) == 41
+    assert any((a != b).any() for a, b in zip(model.state_dict().values(), init.state_dict().values()))
+    proto = onnx.load(art.file("actor.onnx"))
+    props = {p.key: p.value for p in proto.metadata_props}
+    assert json.loads(props["actor_obs_groups"]) == {"proprio": 129, "object": 63, "bps": 256, "command": 305}
+    assert "observation_layout" in props and "pd_kp" in props
+
+
+def test_train_resumes_after_a_crash(store_and_refs, monkeypatch):
+    store, refs = store_and_refs
+    key = "r" * 64
+    calls = {"n": 0}
+    real = train.export_actor_onnx
+
+    def crash(*a, **k):
+        calls["n"] += 1
+        raise RuntimeError("killed")
+
+    monkeypatch.setattr(train, "export_actor_onnx", crash)
+    with pytest.raises(RuntimeError, match="killed"):
+        _train(store, refs, key=key)
+    assert not store.exists("train", "all", key)  # nothing published ...
+    monkeypatch.setattr(train, "export_actor_onnx", real)
+    seen = {}
+    orig = train.Trainer.train
+
+    def spy(self, *a, **k):
+        seen["start"] = self.iteration  # ... but the checkpoint survived: the re-run starts at 3
+        return orig(self, *a, **k)
+
+    monkeypatch.setattr(train.Trainer, "train", spy)
+    art = _train(store, refs, key=key)
+    assert seen["start"] == 3 and list(art.table("curves")["iteration"]) == [1.0, 2.0, 3.0]
+
+
+def test_evaluate_reports_trained_and_untrained_per_split_and_object(store_and_refs):
+    store, refs = store_and_refs
+    tr = _train(store, refs, key="e" * 64)
+    art = run_unit(evaluate, evaluate.Params(), UnitPlan("all", "all"), {"train": {"all": tr}, "annotate": refs},
+                   store, "v" * 64)
+    m = art.metrics
+    for pol in ("trained", "untrained"):
+        for split in ("train", "test"):
+            s = m[pol][split]
+            assert 0.0 <= s["success_rate"] <= 1.0 and 0.0 <= s["progress_rate"] <= 1.0
+            assert set(evaluate.ERRORS) <= set(s)
+    assert {(r["policy"], r["split"], r["object"]) for r in m["per_object"]} == {
+        (p, "train", "largebox") for p in ("trained", "untrained")} | {
+        (p, s, "smallbox") for p in ("trained", "untrained") for s in ("train", "test")}
+    refs_t = art.table("per_reference")
+    assert len(refs_t) == 6 and set(refs_t.policy) == {"trained", "untrained"}
+    # progress is executed frames / (frames - 1); a success has progress 1
+    ok = refs_t[refs_t.success]
+    assert (ok.progress == 1.0).all() and (ok.termination == "end_of_reference").all()
+    assert m["success_rate_test"] == m["trained"]["test"]["success_rate"]
+
+
+def test_train_without_train_references_is_an_error(store_and_refs):
+    store, refs = store_and_refs
+    with pytest.raises(StageError, match="no annotate references in split 'train'"):
+        _train(store, {"c_test": refs["c_test"]}, key="x" * 64)
