@@ -84,8 +84,19 @@ stages:
     inputs: [train, annotate]
     description: success, progress and tracking errors of the trained and the untrained policy, per split and object
 
+  export:
+    module: stages.export
+    kind: dataset
+    inputs: [train, annotate]
+    description: executed rollouts of the trained policy with contact annotations (Zarr + Parquet + LeRobot layout)
+    params:
+      rollouts_per_reference: 1
+      randomize: true
+      keep: success          # physically consistent data only
+
 profiles:
   smoke:                   # CPU, a few minutes: what `make run` uses
     train: {backend: cpu, worlds: 64, iterations: 30, actor_hidden: 256, critic_hidden: 512, critic_blocks: 1,
             checkpoint_every: 10}
+    export: {keep: all}    # a few-minute policy rarely finishes a reference: keep every episode
   full: {}                 # GPU machine (mujoco_warp), the paper's sizes, 100k iterations

@@ -18,6 +18,7 @@ Per-frame fields (world frame z up, metres, radians, wxyz, float32):
 ``object_pos/quat``     object pose; ``object_vel (F, 6)`` linear, angular (world)
 ``hand_label (F, 2)``   per-hand contact label c ∈ {-1, 0, 1} (left, right palm)
 ``hand_expected (F, 2)`` expected hand contact (label == 1)
+``contact_label (F, 16)`` per tracked link label (int8)
 =====================  ===========================================================
 """
 
@@ -139,7 +140,7 @@ class ReferenceBank:
                 "root_pos": q[:, :3], "root_quat": q[:, 3:7], "root_linvel": qv[:, :3], "root_angvel": qv[:, 3:6],
                 "link_pos": arr["link_pos"], "link_quat": arr["link_quat"], "site_pos": arr["site_pos"],
                 "object_pos": op[:, :3], "object_quat": op[:, 3:7], "object_vel": arr["object_vel"],
-                "hand_label": lab[:, palms], "hand_expected": arr["hand_expected_contact"],
+                "hand_label": lab[:, palms], "hand_expected": arr["hand_expected_contact"], "contact_label": lab,
             }
             for k, v in fields.items():
                 v = np.asarray(v)
@@ -157,7 +158,7 @@ class ReferenceBank:
         out: dict[str, Tensor] = {}
         for k, vs in per.items():
             v = np.concatenate(vs)
-            if k in ("hand_label",):
+            if k in ("hand_label", "contact_label"):
                 out[k] = torch.from_numpy(v.astype(np.int8))
             elif k == "hand_expected":
                 out[k] = torch.from_numpy(v.astype(bool))

@@ -155,6 +155,7 @@ class TrackingEnv:
         self.ep_sums = {k: torch.zeros(n) for k in cfg.rewards}
         self.nan_resets = 0
         self.ctx: StepContext | None = None
+        self.target = torch.zeros(n, self.num_actions)  # the PD targets of the last step (rad)
         self._obs: EnvObs | None = None
 
     # ---- dimensions --------------------------------------------------------------
@@ -305,6 +306,7 @@ class TrackingEnv:
         nxt = b.take("joint_pos", b.rows(self.ref, self.t + 1))
         target = torch.maximum(torch.minimum(nxt + self.action_scale * a, self.ctrl_hi), self.ctrl_lo)
         self.prev_link_pos = self.ctx.link_pos.clone() if self.ctx is not None else self.prev_link_pos
+        self.target = target
         self.backend.step(target)
         self.t = self.t + 1
         self.steps = self.steps + 1

@@ -4,42 +4,24 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import onnx
 import pytest
 
 from pipeline.local import run_unit
 from pipeline.stage import StageError, UnitPlan
-from pipeline.store import ArtifactStore
-from sim.env.standing import standing_reference
 from stages import evaluate, train
 from stages.policy_io import load_artifact_policy
+from standing_store import standing_store, train_tiny
 
-TINY = dict(worlds=4, iterations=3, steps_per_env=8, epochs=1, minibatches=2, network="mlp", optimizer="adamw",
-            actor_hidden=32, actor_blocks=1, critic_hidden=32, critic_blocks=1, latent=16, checkpoint_every=1)
-
-
-def _annotate(store, unit, obj, split, seconds):
-    arrays, attrs = standing_reference(obj, seconds=seconds)
-    w = store.writer("annotate", unit, f"{unit:<64}".replace(" ", "k")[:64])
-    for k, v in arrays.items():
-        w.array(k, np.asarray(v))
-    w.attrs(**{**attrs, "split": split})
-    w.commit({"key": w.key, "stage": "annotate", "unit": unit, "metrics": {}})
-    return store.open("annotate", unit, w.key)
 
 
 @pytest.fixture(scope="module")
 def store_and_refs(tmp_path_factory):
-    store = ArtifactStore(str(tmp_path_factory.mktemp("store")))
-    refs = {"a_train": _annotate(store, "a_train", "largebox", "train", 1.0),
-            "b_train": _annotate(store, "b_train", "smallbox", "train", 0.6),
-            "c_test": _annotate(store, "c_test", "smallbox", "test", 0.6)}
-    return store, refs
+    return standing_store(tmp_path_factory.mktemp("store"))
 
 
 def _train(store, refs, key="t" * 64, **over):
-    return run_unit(train, train.Params(**{**TINY, **over}), UnitPlan("all", "all"), {"annotate": refs}, store, key)
+    return train_tiny(store, refs, key, **over)
 
 
 def test_train_writes_policies_curves_and_onnx(store_and_refs):
