@@ -27,13 +27,21 @@ stages:
       scaling: ground_contact   # or height_table (GMR per-segment scaling by subject height)
       object_reach: adapt       # or preserve
 
+  refine_hands:
+    module: stages.refine_hands
+    kind: per_unit
+    inputs: [retarget, load]
+    description: contact-aware arm + finger refinement with force closure (casadi/IPOPT) and a physics hold check
+    params:
+      hold_frames: 20
+
   approach:
     module: stages.approach
     kind: per_unit
-    inputs: [retarget]
+    inputs: [refine_hands]
     description: walk-up prefix (placo LIPM + whole-body IK) per clip x K start azimuths (3 train, 5 test)
     params:
-      source_stage: retarget
+      source_stage: refine_hands
       backend: lipm
       test_clips: &test_clips [sub10_largebox_049, "synth_*_001"]   # split by captured sequence
       # the issue's 0.5 s finds no calm double-support seam in sub10_largebox_049 (its first

@@ -4,7 +4,9 @@ Inputs: the ``retarget`` artifact (body qpos, object trajectory) and the ``load`
 artifact (SMPL-H joints incl. fingers, contact labels) of one clip. Per frame
 the 14 arm joints and the 12 actuated finger joints are refined by one casadi /
 IPOPT NLP built once and warm-started frame to frame (:mod:`sim.grasp.problem`):
-fingertips onto the object-surface points nearest the human fingertips,
+fingertips onto the object-surface points nearest the human fingertips, the
+palms flat onto the surface points nearest the human palms (a bimanual box lift
+holds by its palms: fingertips alone cannot carry it),
 differentiable Ferrari-Canny force closure, penetration, hand-hand/hand-torso
 clearance, near the IK arm pose, smooth in time. **Pelvis pose, legs and waist
 are the IK values, bit for bit.**
@@ -27,10 +29,21 @@ Output artifact (world frame z up, metres, radians, quaternions w x y z):
 ``status (T,)``              0 pass-through (no contact), 1 solved, 2 solver failed
                              (IK solution kept); attrs ``codes``
 ``wrist_shift (T, 2)``       refined vs IK wrist distance (m)
+``object_pose (T, 7)``       the object trajectory, passed through from retarget
+                             (pos m, wxyz)
+``palm_label (T, 2)``        palm contact labels (left, right) and
+``palm_target (T, 2, 3)``    palm-centre surface targets (m)
 ===========================  ==================================================
 
+Drop-in for ``retarget`` downstream: ``qpos``, ``finger_qpos``, ``object_pose`` and
+the attrs ``fps``, ``object`` (what ``stages.approach`` reads from its
+``source_stage``) have retarget's names, shapes and meaning.
+
 Table ``frames``: per-frame status, IPOPT return status and iterations, Q-hat,
-Q_FC, tip distances. Table ``hold``: the physics hold trials.
+Q_FC, tip distances. Table ``hold``: the physics hold trials
+(``sim.grasp.hold``: torso welded, joints PD-held to the pose with a 2 cm
+squeeze along the surface normal at the palms, object released under gravity),
+on the refined pose and, as the baseline, the IK pose, same trial.
 Metrics: ``sim.grasp.metrics.METRIC_KEYS``.
 """
 
@@ -45,6 +58,7 @@ from pydantic import Field
 from pipeline.stage import Inputs, Metrics, StageError, StageParams
 from pipeline.store import ArtifactWriter
 from sim import objects
+from sim.geometry import object_sdf
 from sim.grasp.hold import HoldConfig, build_scene, hold_pose
 from sim.grasp.metrics import METRIC_KEYS, hold_frames, refine_metrics, wrist_shift
 from sim.grasp.problem import ProblemConfig
@@ -64,18 +78,22 @@ class Params(StageParams):
     la: float = Field(50.0, ge=0, description="fingertip-to-target weight (per m)")
     lq: float = Field(1.0, ge=0, description="force-closure weight")
     lp: float = Field(1000.0, ge=0, description="penetration weight (per m)")
+    la_palm: float = Field(200.0, ge=0, description="palm-centre to the target's tangent plane weight (per m)")
+    la_palm_t: float = Field(50.0, ge=0, description="palm-centre to its surface target weight (per m)")
+    w_palm_n: float = Field(5.0, ge=0, description="palm normal against the surface normal weight")
     lc: float = Field(0.0, ge=0, description="finger-capsule penetration weight (per m); 0: off (it costs tip accuracy)")
     w_arm: float = Field(1.0, ge=0, description="stay near the IK arm pose (per rad^2)")
     w_smooth: float = Field(2.0, ge=0, description="smoothness to the previous frame (per rad^2)")
-    max_iter: int = Field(20, ge=1, description="IPOPT iterations per frame")
+    max_iter: int = Field(22, ge=1, description="IPOPT iterations per frame")
     exact_stride: int = Field(1, ge=1, description="exact Q_FC on every n-th contact frame")
     hold_frames: int = Field(20, ge=0, description="contact frames for the physics hold check (0: skip)")
-    squeeze_n: float = Field(60.0, ge=0, description="hold check: palm squeeze force (N)")
+    squeeze_depth: float = Field(0.02, ge=0, description="hold check: squeeze, palm target this far (m) into the surface")
     finger_squeeze: float = Field(0.3, ge=0, description="hold check: finger closure beyond the pose (rad)")
 
 
 def _config(p: Params) -> RefineConfig:
-    return RefineConfig(problem=ProblemConfig(la=p.la, lq=p.lq, lp=p.lp, lc=p.lc, w_arm=p.w_arm, w_smooth=p.w_smooth,
+    return RefineConfig(problem=ProblemConfig(la=p.la, lq=p.lq, lp=p.lp, la_palm=p.la_palm, la_palm_t=p.la_palm_t,
+                                              w_palm_n=p.w_palm_n, lc=p.lc, w_arm=p.w_arm, w_smooth=p.w_smooth,
                                               max_iter=p.max_iter), exact_stride=p.exact_stride)
 
 
@@ -114,15 +132,17 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter, *, config: RefineCo
     hold, hold_ik, rows = None, None, []
     if params.hold_frames > 0 and lab.any():
         scene = build_scene(obj_name)
-        hcfg = HoldConfig(squeeze_n=params.squeeze_n, finger_squeeze=params.finger_squeeze)
+        hcfg = HoldConfig(depth=params.squeeze_depth, finger_squeeze=params.finger_squeeze)
+        sdf = object_sdf(obj)
         hold, hold_ik = [], []
         for t in hold_frames(lab, params.hold_frames):
             hands = (bool(lab[t, :5].any()), bool(lab[t, 5:].any()))
-            a = hold_pose(scene, robot_q[t], obj_pose[t], hands, hcfg)
-            b = hold_pose(scene, robot_q_ik[t], obj_pose[t], hands, hcfg)
+            a = hold_pose(scene, robot_q[t], obj_pose[t], hands, hcfg, sdf)
+            b = hold_pose(scene, robot_q_ik[t], obj_pose[t], hands, hcfg, sdf)  # the same trial, IK pose
             hold.append(a.success), hold_ik.append(b.success)
             rows.append({"frame": int(t), "held": a.success, "move_m": a.displacement, "rot_rad": a.rotation,
-                         "held_ik": b.success, "move_ik_m": b.displacement, "rot_ik_rad": b.rotation})
+                         "settle_move_m": a.settle_move, "held_ik": b.success, "move_ik_m": b.displacement,
+                         "rot_ik_rad": b.rotation, "settle_move_ik_m": b.settle_move})
 
     f32 = np.float32
     out.array("qpos", q_out, attrs={"layout": "root xyz (m), root wxyz, BODY_JOINTS (rad)", "frame": "world",
@@ -144,6 +164,9 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter, *, config: RefineCo
               attrs={"valid": "qfc_evaluated", "note": "-1: no labelled tip within tip_contact_tol"})
     out.array("qfc_evaluated", evaluated, attrs={"note": "the exact-LP subsample"})
     out.array("status", res.status, attrs={"codes": list(STATUS)})
+    out.array("object_pose", obj_pose, attrs={"layout": "pos xyz (m), quat wxyz", "frame": "world"})
+    out.array("palm_label", res.targets.palm_label, attrs={"sites": list(names.PALM_SITES)})
+    out.array("palm_target", res.targets.palm_target.astype(f32), attrs={"sites": list(names.PALM_SITES), "units": "m"})
     out.array("wrist_shift", wrist_shift(qpos, res).astype(f32), attrs={"links": ["left", "right"], "units": "m"})
     out.attrs(schema=SCHEMA, clip=inputs.unit.clip, fps=float(rt.attrs.get("fps", 30.0)), object=obj_name,
               joint_names=list(names.BODY_JOINTS), finger_joint_names=list(names.HAND_JOINTS),

@@ -13,6 +13,7 @@ to frame is a parameter (world frame, metres):
 ``F, Tq``             generator forces / torsion torques of the friction cones at
                       the targets (``sim.grasp.wrench.force_generators``)
 ``centre``            object centre
+``ptgt, pnrm, pc``    palm-centre surface targets, outward normals, labels (2)
 ====================  ===========================================================
 
 Objective (``ProblemConfig`` weights)::
@@ -22,6 +23,20 @@ Objective (``ProblemConfig`` weights)::
         + w_arm |x_arm - x_arm_ik|^2 + w_smooth w_prev |x - x_prev|^2
         + w_relax sum_hands (1 - hand_on) |a - a_relax|^2 + w_finger |a - a_ik|^2
         + w_coll ([r_hh - |palm_l - palm_r|]_+^2 + sum_palms [r_ht - |palm - torso_c|]_+^2)
+        + sum_palms pc_i (la_palm |(palm_i - ptgt_i).n_i|_eps + la_palm_t |palm_i - ptgt_i|_eps + w_palm_n (1 + z_i.n_i)
+                          + lp [-(palm_i - ptgt_i).n_i]_+ + lp sum_ends [r_w - o_w - (w_i - ptgt_i).n_i]_+ + lp sum_corners [-(c_i - ptgt_i).n_i]_+)
+
+``z_i`` is palm site i's z axis (the palm normal, out of the palm face), ``w_i``
+the end points of the wrist collision capsule (radius ``r_w``), ``c_i`` the four
+corners of the palm face (palm collision box). The G1 wrist capsule stands
+~1.2 cm proud of the Inspire palm face, so with the palm flat on a face the
+capsule would sink into it: it may overlap the target's tangent plane by
+``o_w`` = ``wrist_overlap`` (1 cm), the palm tilts by the rest. Palm and wrist
+then both bear on the face, a contact ~13 cm long that resists the object's
+turning (in the hold trial a wrist kept fully clear, ``o_w`` = 0, let the
+palm tilt onto its edge and the object turned: hold rate 0.65 against 0.85 on
+sub3_largebox_003). A bimanual lift of a box holds by pressing the palms onto
+opposite faces; the palm targets put them there.
 
 with joint limits as variable bounds. ``|.|_eps`` and ``[.]_+`` are smoothed
 (``eps``). Palm proxies are the palm-centre sites; the torso proxy is a sphere at
@@ -41,6 +56,7 @@ from sim.grasp.chain import NX, X_NAMES, ArmHandChain, finger_capsule_points
 from sim.grasp.wrench import FrictionModel, qhat_casadi
 from sim.robot import names
 from sim.robot.inspire_hand import ACTUATED_RANGES
+from sim.transforms import quat_to_mat
 
 __all__ = ["ProblemConfig", "SolveResult", "GraspProblem", "relaxed_fingers"]
 
@@ -61,6 +77,11 @@ class ProblemConfig:
     """Weights (see the module docstring) and IPOPT settings."""
 
     la: float = 50.0
+    la_palm: float = 200.0
+    la_palm_t: float = 50.0
+    w_palm_n: float = 5.0
+    palm_axis: float = 0.05
+    wrist_overlap: float = 0.01
     lq: float = 1.0
     lp: float = 1000.0
     lc: float = 0.0
@@ -76,7 +97,7 @@ class ProblemConfig:
     tip_exclusion: float = 0.015
     object_size: float = 0.25
     friction: FrictionModel = field(default_factory=FrictionModel)
-    max_iter: int = 20
+    max_iter: int = 22
     tol: float = 1e-5
     hessian: str = "limited-memory"
 
@@ -106,7 +127,31 @@ class GraspProblem:
                 if body == tip_body and np.linalg.norm(np.asarray(off) - tip_off) < cfg.tip_exclusion:
                     continue  # the capsule end at the tip: the tip itself is held on the surface
                 caps.append((body, off)), cap_finger.append(k), cap_r.append(rad)
-        self.chain = ArmHandChain.build(model, names.FINGERTIP_SITES + names.PALM_SITES, (), tuple(caps))
+        extra, r_w = [], []
+        for side, site in zip(names.SIDES, names.PALM_SITES):  # palm-normal points, then wrist capsule ends, palm corners
+            sid = model.site(site).id
+            z = quat_to_mat(model.site_quat[sid])[:, 2]
+            extra.append((model.body(int(model.site_bodyid[sid])).name, tuple(model.site_pos[sid] + cfg.palm_axis * z)))
+        for side in names.SIDES:  # both end points of the wrist collision capsule
+            gid = model.geom(f"{side}_wrist_collision").id
+            axis = quat_to_mat(model.geom_quat[gid])[:, 2] * model.geom_size[gid, 1]
+            for sgn in (-1.0, 1.0):
+                extra.append((model.body(int(model.geom_bodyid[gid])).name, tuple(model.geom_pos[gid] + sgn * axis)))
+            r_w += [float(model.geom_size[gid, 0])] * 2
+        for side in names.SIDES:  # the four corners of the palm face (palm box collision geom)
+            gid = model.geom(names.hand_name(side, "palm_collision")).id
+            rot, half = quat_to_mat(model.geom_quat[gid]), model.geom_size[gid]
+            site_local = rot.T @ (model.site_pos[model.site(names.hand_name(side, names.HAND_LOCAL_PALM_SITE)).id]
+                                  - model.geom_pos[gid])
+            face = int(np.argmax(np.abs(site_local) / half))  # the face the palm-centre site lies on
+            ax = [i for i in range(3) if i != face]
+            for a in (-1.0, 1.0):
+                for b in (-1.0, 1.0):
+                    corner = np.empty(3)
+                    corner[face] = np.sign(site_local[face]) * half[face]
+                    corner[ax[0]], corner[ax[1]] = a * half[ax[0]], b * half[ax[1]]
+                    extra.append((model.body(int(model.geom_bodyid[gid])).name, tuple(model.geom_pos[gid] + rot @ corner)))
+        self.chain = ArmHandChain.build(model, names.FINGERTIP_SITES + names.PALM_SITES, (), tuple(caps) + tuple(extra))
         x = ca.SX.sym("x", NX)
         tp, tr = ca.SX.sym("torso_p", 3), ca.SX.sym("torso_R", 3, 3)
         x_ik, x_prev, w_prev = ca.SX.sym("x_ik", NX), ca.SX.sym("x_prev", NX), ca.SX.sym("w_prev")
@@ -114,13 +159,17 @@ class GraspProblem:
         hand_on = ca.SX.sym("hand_on", 2)
         forces, torsion = ca.SX.sym("F", 3, K * g), ca.SX.sym("Tq", 3, K * g)
         centre = ca.SX.sym("centre", 3)
+        ptgt, pnrm, pc = ca.SX.sym("ptgt", 3, 2), ca.SX.sym("pnrm", 3, 2), ca.SX.sym("pc", 2)
         pars = [tp, ca.vec(tr), x_ik, x_prev, w_prev, ca.vec(tgt), ca.vec(nrm), c, hand_on,
-                ca.vec(forces), ca.vec(torsion), centre]
+                ca.vec(forces), ca.vec(torsion), centre, ca.vec(ptgt), ca.vec(pnrm), pc]
         self._sizes = [int(p.numel()) for p in pars]
         p_all = ca.vertcat(*pars)
 
         pts = self.chain.fk(x, tp, tr)
-        tips, palms, cap_pts = pts[:, :K], pts[:, K:K + 2], pts[:, K + 2:]
+        nc = len(caps)
+        tips, palms, cap_pts = pts[:, :K], pts[:, K:K + 2], pts[:, K + 2:K + 2 + nc]
+        palm_z, wrists = pts[:, K + 2 + nc:K + 4 + nc], pts[:, K + 4 + nc:K + 8 + nc]  # 2 wrist ends per side
+        corners = pts[:, K + 8 + nc:K + 16 + nc]  # 4 per palm, left then right
         e = cfg.eps
         d = tips - tgt
         dist = ca.sqrt(ca.sum1(d * d) + e * e)  # (1, K)
@@ -142,7 +191,22 @@ class GraspProblem:
         coll = hinge2(cfg.r_hh, ca.norm_2(palms[:, 0] - palms[:, 1]))
         for i in range(2):
             coll += hinge2(cfg.r_ht, ca.norm_2(palms[:, i] - torso_c))
-        obj = (cfg.la * ca.dot(c, dist.T) - cfg.lq * q_hat + cfg.lp * ca.sum2(pen_plus) + cfg.lc * ca.sum2(cap_plus)
+        def plus(v):
+            return 0.5 * (v + ca.sqrt(v * v + e * e))
+
+        dp = palms - ptgt
+        palm_dist = ca.sqrt(ca.sum1(dp * dp) + e * e)
+        dn = ca.sum1(dp * pnrm)
+        palm_gap = ca.sqrt(dn * dn + e * e)  # distance to the target's tangent plane
+        palm_align = 1 + ca.sum1((palm_z - palms) * pnrm) / cfg.palm_axis  # 0 when the palm faces -n
+        wt, wn = ca.repmat(ptgt, 2, 1).reshape((3, 4)), ca.repmat(pnrm, 2, 1).reshape((3, 4))
+        wrist_pen = plus(ca.DM(r_w).T - cfg.wrist_overlap - ca.sum1((wrists - wt) * wn))
+        palm_pen = plus(-ca.sum1(dp * pnrm)) + wrist_pen[0::2] + wrist_pen[1::2]
+        for i in range(2):
+            cn = corners[:, 4 * i:4 * i + 4]
+            palm_pen[i] += ca.sum2(plus(-ca.sum1((cn - ptgt[:, i]) * pnrm[:, i])))
+        palm_term = ca.dot(pc, (cfg.la_palm * palm_gap + cfg.la_palm_t * palm_dist + cfg.w_palm_n * palm_align + cfg.lp * palm_pen).T)
+        obj = (palm_term + cfg.la * ca.dot(c, dist.T) - cfg.lq * q_hat + cfg.lp * ca.sum2(pen_plus) + cfg.lc * ca.sum2(cap_plus)
                + cfg.w_arm * ca.sumsqr(x[:N_ARM] - x_ik[:N_ARM]) + cfg.w_smooth * w_prev * ca.sumsqr(x - x_prev)
                + cfg.w_relax * ca.sum1(hand_w * (a - relax) ** 2) + cfg.w_finger * ca.sumsqr(a - a_ik)
                + cfg.w_coll * coll)
@@ -153,6 +217,7 @@ class GraspProblem:
         self.solver = ca.nlpsol("refine_grasp", "ipopt", {"x": x, "p": p_all, "f": obj}, opts)
         self.qhat_fn = ca.Function("qhat", [x, p_all], [q_hat])
         self.tips_fn = ca.Function("tips", [x, p_all], [tips, palms])
+        self.palm_fn = ca.Function("palm", [x, p_all], [palm_dist, palm_align, palm_pen])
         self.n_capsule_points = len(caps)
         lo, hi = [], []
         for n in X_NAMES[:N_ARM]:
@@ -164,14 +229,20 @@ class GraspProblem:
         self.builds = 1  # the NLP is built exactly once per instance
 
     def params(self, torso_p: F64, torso_R: F64, x_ik: F64, x_prev: F64, w_prev: float, tgt: F64, nrm: F64,
-               c: F64, forces: F64, torsion: F64, centre: F64) -> F64:
-        """Pack one frame's parameters; ``tgt``, ``nrm`` (K, 3), ``forces``/``torsion`` (K, G, 3)."""
+               c: F64, forces: F64, torsion: F64, centre: F64, palm_tgt: F64 | None = None,
+               palm_nrm: F64 | None = None, palm_c: F64 | None = None) -> F64:
+        """Pack one frame's parameters; ``tgt``, ``nrm`` (K, 3), ``forces``/``torsion`` (K, G, 3);
+        palm targets/normals (2, 3) and labels (2,) (default: no palm target)."""
         c = np.asarray(c, dtype=np.float64)
+        palm_tgt = np.zeros((2, 3)) if palm_tgt is None else np.asarray(palm_tgt)
+        palm_nrm = np.zeros((2, 3)) if palm_nrm is None else np.asarray(palm_nrm)
+        palm_c = np.zeros(2) if palm_c is None else np.asarray(palm_c, dtype=np.float64)
         hand_on = np.array([c[:5].max(), c[5:].max()])
         parts = [torso_p, np.asarray(torso_R).reshape(-1, order="F"), x_ik, x_prev, [w_prev],
                  np.asarray(tgt).T.reshape(-1, order="F"), np.asarray(nrm).T.reshape(-1, order="F"), c, hand_on,
                  np.asarray(forces).reshape(-1, 3).T.reshape(-1, order="F"),
-                 np.asarray(torsion).reshape(-1, 3).T.reshape(-1, order="F"), centre]
+                 np.asarray(torsion).reshape(-1, 3).T.reshape(-1, order="F"), centre,
+                 palm_tgt.T.reshape(-1, order="F"), palm_nrm.T.reshape(-1, order="F"), palm_c]
         p = np.concatenate([np.asarray(v, dtype=np.float64).ravel(order="F") for v in parts])
         assert p.size == sum(self._sizes)
         return p

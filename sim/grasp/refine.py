@@ -105,6 +105,9 @@ def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, co
     forces, torsion = force_generators(tg.normal.reshape(-1, 3), fm)
     g = fm.per_contact
     forces, torsion = forces.reshape(t_n, -1, g, 3), torsion.reshape(t_n, -1, g, 3)
+    # a palm target acts on frames where that hand's fingertips are labelled too
+    hand_on = np.stack([tg.label[:, :5].any(axis=1), tg.label[:, 5:].any(axis=1)], axis=1)
+    palm_c = (tg.palm_label & hand_on).astype(np.float64)
     x_out = x_ik.copy()
     status = np.zeros(t_n, np.int8)
     solver_status = ["pass"] * t_n
@@ -139,7 +142,8 @@ def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, co
             x_prev, solved_prev = x_out[t], False
             continue
         p = prob.params(torso_p[t], torso_r[t], x_ik[t], x_prev, float(t > 0), tg.target[t], tg.normal[t], c,
-                        forces[t], torsion[t], object_pose[t, :3])
+                        forces[t], torsion[t], object_pose[t, :3], tg.palm_target[t], tg.palm_normal[t],
+                        palm_c[t])
         if t in cfg.inject_failure:
             p = p.copy()
             p[-3:] = np.nan  # a corrupt parameter: IPOPT reports an invalid number and fails

@@ -132,3 +132,23 @@ def test_a_solver_failure_keeps_ik_and_is_flagged(run):
     np.testing.assert_array_equal(np.asarray(art["qpos"])[inject, arm], np.asarray(rs["qpos"])[inject, arm])
     assert not np.asarray(art["qhat_valid"])[inject]
     assert art.table("frames")["status"][inject] == "failed"
+
+
+def test_output_is_a_drop_in_source_for_approach(run):
+    """``stages.approach`` reads qpos, finger_qpos, object_pose and attrs fps, object from its
+    ``source_stage``: refine_hands writes them with retarget's names, shapes and meaning."""
+    from stages import approach
+
+    art, _, rs, _, _ = run
+    t = SOLVE.stop - SOLVE.start
+    assert art["qpos"].shape == (t, 36) and art["finger_qpos"].shape == (t, 24)
+    assert art["object_pose"].shape == (t, 7)
+    np.testing.assert_array_equal(np.asarray(art["object_pose"]), np.asarray(rs["object_pose"]))
+    assert art.attrs["fps"] == float(rs.attrs["fps"]) and art.attrs["object"] == rs.attrs["object"]
+    assert list(art.attrs["finger_joint_names"]) == list(names.HAND_JOINTS)
+    inter, seam = approach._interaction(art, CLIP, 1.0)  # what approach's run() calls on its source
+    assert inter.qpos.shape[1] == 36 and inter.finger_qpos.shape == (t - seam, 24)
+    assert inter.object_name == rs.attrs["object"] and inter.fps == float(rs.attrs["fps"])
+    # the palm targets the refinement used travel with the artifact
+    pl = np.asarray(art["palm_label"])
+    assert pl.shape == (t, 2) and np.asarray(art["palm_target"]).shape == (t, 2, 3)
