@@ -104,7 +104,7 @@ stages:
 
 profiles:
   smoke:                   # CPU, a few minutes: what `make run` uses
-    train: {backend: cpu, worlds: 64, iterations: 30, actor_hidden: 256, critic_hidden: 512, critic_blocks: 1,
+    train: {backend: cpu, worlds: 64, iterations: 30, actor_hidden: 256, critic_hidden: 256, critic_blocks: 1,
             checkpoint_every: 10}
     export: {keep: all}    # a few-minute policy rarely finishes a reference: keep every episode
   full: {}                 # GPU machine (mujoco_warp), the paper's sizes, 100k iterations

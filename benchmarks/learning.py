@@ -1,0 +1,98 @@
+"""Evidence that training learns: the trained vs the untrained policy on the train split.
+
+Trains the tracking policy on the train references of the bundled default
+(``make run``'s annotate artifacts) for at most ``--minutes`` (default 30) on
+this machine with the CPU backend, then evaluates the trained policy and the
+same network at initialisation with the evaluation protocol of ``stages
+.evaluate`` (deterministic, every train reference from its first frame, no
+randomisation): progress rate and mean step reward. Prints a table and, as the
+last line, one JSON object ``{"progress_rate_trained", "progress_rate_untrained",
+"reward_trained", "reward_untrained", "iterations", "minutes"}``.
+
+    python benchmarks/learning.py [--minutes 30] [--worlds 64] [--out DIR]
+
+Writes ``curves.csv`` and ``training_curves.png`` to ``--out`` (default
+``benchmarks/out/learning``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+import pandas as pd
+from rich.console import Console
+from rich.table import Table
+
+from reference_set import annotate_artifacts  # benchmarks/reference_set.py, next to this script
+from policies.trainer import Trainer, curves_to_columns
+from sim.env.config import EnvConfig
+from sim.env.tracking import TrackingEnv
+from stages import evaluate, train
+
+log = logging.getLogger("learning")
+ROOT = Path(__file__).resolve().parent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--worlds", type=int, default=64)
+    ap.add_argument("--network", default="simbav2", choices=["simbav2", "mlp"])
+    ap.add_argument("--optimizer", default="muon", choices=["muon", "adamw"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "learning")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    for noisy in ("sim", "onnx_ir", "matplotlib"):
+        logging.getLogger(noisy).setLevel(logging.WARNING)
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    bank = train.load_bank(annotate_artifacts(), "train")
+    p = train.Params(worlds=args.worlds, backend="cpu", seed=args.seed, iterations=10**6,
+                     time_budget_min=args.minutes, network=args.network, optimizer=args.optimizer,
+                     actor_hidden=256, critic_hidden=256, critic_blocks=1, checkpoint_every=0)
+    env = train.make_env(bank, p)
+    trainer = Trainer(env, train.trainer_config(p), log_dir=None)
+    import copy
+
+    init = copy.deepcopy(trainer.model)
+    t0 = time.perf_counter()
+    curves = trainer.train()
+    minutes = (time.perf_counter() - t0) / 60.0
+    env.close()
+    table = pd.DataFrame(curves_to_columns(curves))
+    table.to_csv(args.out / "curves.csv", index=False)
+    train.plot_curves(table, args.out / "training_curves.png",
+                      f"PPO, {bank.num_references} train references, {args.network} + {args.optimizer}, "
+                      f"{args.worlds} worlds, {minutes:.0f} min CPU")
+
+    ev = TrackingEnv(bank, EnvConfig.evaluation(), world_refs=list(range(bank.num_references)))
+    res = {}
+    for name, model in (("trained", trainer.model.eval()), ("untrained", init.eval())):
+        df = evaluate.evaluate_policy(ev, model)
+        res[name] = df
+        df.to_csv(args.out / f"eval_{name}.csv", index=False)
+    ev.close()
+    t = Table(title=f"Train split ({bank.num_references} references), {len(curves)} iterations in {minutes:.1f} min")
+    for c in ("policy", "success", "progress", "reward/step", "E_anchor_p_cm", "E_body_p_cm", "E_obj_p_cm"):
+        t.add_column(c, justify="right")
+    for name, df in res.items():
+        t.add_row(name, f"{df.success.mean():.3f}", f"{df.progress.mean():.3f}", f"{df.reward_per_step.mean():.3f}",
+                  f"{df.E_anchor_p_cm.mean():.1f}", f"{df.E_body_p_cm.mean():.1f}", f"{df.E_obj_p_cm.mean():.1f}")
+    Console().print(t)
+    print(json.dumps({
+        "progress_rate_trained": round(float(res["trained"].progress.mean()), 4),
+        "progress_rate_untrained": round(float(res["untrained"].progress.mean()), 4),
+        "reward_trained": round(float(res["trained"].reward_per_step.mean()), 4),
+        "reward_untrained": round(float(res["untrained"].reward_per_step.mean()), 4),
+        "iterations": len(curves),
+        "minutes": round(minutes, 2),
+    }))
+
+
+if __name__ == "__main__":
+    main()

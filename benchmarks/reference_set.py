@@ -1,0 +1,36 @@
+"""The bundled default references for benchmarks: the current ``annotate`` artifacts of the DAG.
+
+If the DAG's current artifacts are missing (code changed since the last ``make
+run``), falls back to the newest existing artifact of each annotate unit in
+the store and says so; run ``make run`` first for the exact current set.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from pipeline import store as store_api
+from pipeline.plan import build_plan, default_dag_path
+
+log = logging.getLogger(__name__)
+
+__all__ = ["annotate_artifacts"]
+
+
+def annotate_artifacts() -> dict:
+    arts = store_api.open_all("annotate")
+    if arts:
+        return arts
+    plan = build_plan(default_dag_path())
+    st = plan.store
+    root = Path(st.path("annotate", "x", "y")).parent.parent
+    found = {}
+    for unit_dir in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        mans = sorted(unit_dir.glob("*/manifest.json"), key=lambda p: p.stat().st_mtime)
+        if mans:
+            found[unit_dir.name] = st.open("annotate", unit_dir.name, mans[-1].parent.name)
+    if not found:
+        raise SystemExit("no annotate artifacts in the store: run `make run` first")
+    log.warning("annotate artifacts are not current for this code; using the newest stored ones (%d units)", len(found))
+    return found
