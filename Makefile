@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml Makefile
 	@$(MAKE) --no-print-directory sysdeps
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q -e '.[dev,warp]'
 	$(BIN)/python -m pip install -q --no-deps $(ASSET_WHEELS)
 	touch $(STAMP)
 
