@@ -148,7 +148,9 @@ class PhysicsConfig:
     integrator: str = "implicitfast"
     solver: str = "newton"
     iterations: int = 10
-    ls_iterations: int = 20
+    # 50, not MuJoCo's 20: at 20 the Newton line search stops unconverged on contact-impact steps
+    # (a foot landing read 7 of 14 contacts, ~10 N off; found by the CPU/warp equivalence test)
+    ls_iterations: int = 50
     cone: str = "elliptic"
     impratio: float = 10.0
     noslip_iterations: int = 0

@@ -72,7 +72,8 @@ TOL = dict(pos=2e-4, joint=1e-3, vel=0.05, quat=5e-4, force_abs=1.0, force_rel=0
 
 
 def _converge(cpu: CpuBackend) -> None:
-    """Let C MuJoCo's line search converge (50 iterations instead of the model's 20; module docstring)."""
+    """Let C MuJoCo's line search converge (50 iterations; the model's default since the finding in the
+    module docstring, kept explicit here so the comparison does not depend on it)."""
     for m in cpu.models:
         m.opt.ls_iterations = 50
 
