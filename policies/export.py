@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import os
@@ -51,7 +52,7 @@ def export_actor_onnx(
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    wrapper = DeterministicActor(model).eval().float()
+    wrapper = DeterministicActor(copy.deepcopy(model).cpu()).eval().float()  # exported on the CPU, any device
     names = wrapper.groups
     example = tuple(torch.zeros(2, model.actor_groups[g]) for g in names)
     with torch.no_grad():

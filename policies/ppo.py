@@ -80,7 +80,7 @@ class PPO:
 
     def _autocast(self) -> contextlib.AbstractContextManager:
         if self.cfg.bf16:
-            return torch.autocast("cpu", dtype=torch.bfloat16)
+            return torch.autocast(next(self.model.parameters()).device.type, dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
     def update(self, storage: RolloutStorage) -> dict[str, float]:

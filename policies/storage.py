@@ -29,9 +29,11 @@ class Minibatch:
 class RolloutStorage:
     """Preallocated (T, N, ...) float32 buffers filled by `add`, one step at a time."""
 
-    def __init__(self, T: int, N: int, actor_dims: dict[str, int], critic_dims: dict[str, int], num_actions: int) -> None:
+    def __init__(self, T: int, N: int, actor_dims: dict[str, int], critic_dims: dict[str, int], num_actions: int,
+                 device: torch.device | str = "cpu") -> None:
         self.T, self.N = T, N
-        z = lambda *s: torch.zeros(T, N, *s)  # noqa: E731
+        self.device = torch.device(device)
+        z = lambda *s: torch.zeros(T, N, *s, device=self.device)  # noqa: E731
         self.actor_obs = {k: z(d) for k, d in actor_dims.items()}
         self.critic_obs = {k: z(d) for k, d in critic_dims.items()}
         self.actions = z(num_actions)
@@ -40,8 +42,8 @@ class RolloutStorage:
         self.std = z(num_actions)
         self.values = z()
         self.rewards = z()
-        self.terminated = torch.zeros(T, N, dtype=torch.bool)
-        self.truncated = torch.zeros(T, N, dtype=torch.bool)
+        self.terminated = torch.zeros(T, N, dtype=torch.bool, device=self.device)
+        self.truncated = torch.zeros(T, N, dtype=torch.bool, device=self.device)
         self.final_values = z()
         self.advantages = z()
         self.returns = z()
@@ -106,5 +108,5 @@ class RolloutStorage:
         for _ in range(num_epochs):
             perm = torch.randperm(B)
             for i in range(num_minibatches):
-                idx = perm[i * size : (i + 1) * size]
+                idx = perm[i * size : (i + 1) * size].to(self.device)  # drawn on the CPU RNG on every device
                 yield Minibatch({k: v[idx] for k, v in actor.items()}, {k: v[idx] for k, v in critic.items()}, *(f[idx] for f in fields))

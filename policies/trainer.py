@@ -46,17 +46,19 @@ class Trainer:
         self.cfg = cfg or TrainerConfig()
         self.log_dir = Path(log_dir) if log_dir is not None else None
         torch.manual_seed(self.cfg.seed)
-        self.model = ActorCritic(env.actor_obs_dims, env.critic_obs_dims, env.num_actions, self.cfg.model)
+        #: the env's device (its tensors' device; CPU unless the env says otherwise): model and storage live there
+        self.device = torch.device(getattr(env, "device", "cpu"))
+        self.model = ActorCritic(env.actor_obs_dims, env.critic_obs_dims, env.num_actions, self.cfg.model).to(self.device)
         self.ppo = PPO(self.model, self.cfg.ppo)
         self.storage = RolloutStorage(
-            self.cfg.steps_per_env, env.num_envs, env.actor_obs_dims, env.critic_obs_dims, env.num_actions
+            self.cfg.steps_per_env, env.num_envs, env.actor_obs_dims, env.critic_obs_dims, env.num_actions, self.device
         )
         self.iteration = 0
         self.wall_time = 0.0
         self.curves: list[dict[str, float]] = []
         self._obs: Obs | None = None
-        self._ep_return = torch.zeros(env.num_envs)
-        self._ep_length = torch.zeros(env.num_envs)
+        self._ep_return = torch.zeros(env.num_envs, device=self.device)
+        self._ep_length = torch.zeros(env.num_envs, device=self.device)
         self._writer = None
 
     # -- checkpoints ------------------------------------------------------------------
@@ -109,9 +111,11 @@ class Trainer:
         torch.set_rng_state(state["rng"])
         if state.get("env") is not None and isinstance(self.env, StatefulEnv) and state.get("obs") is not None:
             self.env.load_state_dict(state["env"])
-            self._obs = Obs(state["obs"]["actor"], state["obs"]["critic"])
-            self._ep_return = state["episode"]["return"].clone()
-            self._ep_length = state["episode"]["length"].clone()
+            dev = self.device
+            self._obs = Obs({k: v.to(dev) for k, v in state["obs"]["actor"].items()},
+                            {k: v.to(dev) for k, v in state["obs"]["critic"].items()})
+            self._ep_return = state["episode"]["return"].to(dev).clone()
+            self._ep_length = state["episode"]["length"].to(dev).clone()
         else:
             self._obs = None
         log.info("resumed from %s at iteration %d", path, self.iteration)
@@ -136,7 +140,7 @@ class Trainer:
             values = model.value(obs.critic)
             next_obs, reward, terminated, truncated, info = env.step(actions)
             terminated, truncated = terminated.bool(), truncated.bool() & ~terminated.bool()
-            final_values = torch.zeros(env.num_envs)
+            final_values = torch.zeros(env.num_envs, device=self.device)
             if truncated.any():
                 final = info["final_critic_obs"]
                 final_values[truncated] = model.value({k: v[truncated] for k, v in final.items()})

@@ -71,9 +71,12 @@ def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None 
     end_t = torch.zeros(n, dtype=torch.long)
     reason = np.array([""] * n, dtype=object)
     limit = int(b.length.max()) if max_steps is None else max_steps
+    model = model.to(env.device)
     for _ in range(limit):
         obs, r, term, trunc, info = env.step(model.act_deterministic(obs.actor))
-        err = env.tracking_errors()
+        r, term, trunc, t_now = r.cpu(), term.cpu(), trunc.cpu(), env.t.cpu()
+        info = {"terminations": {k: v.cpu() for k, v in info["terminations"].items()}, "nan": info["nan"].cpu()}
+        err = {k: v.cpu() for k, v in env.tracking_errors().items()}
         for k in ERRORS:
             sums[k] += torch.where(alive, err[k].double(), 0.0)
         reward += torch.where(alive, r.double(), 0.0)
@@ -81,7 +84,7 @@ def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None 
         done = alive & (term | trunc | (count >= limit))
         if done.any():
             ids = torch.nonzero(done).flatten()
-            end_t[ids] = env.t[ids]
+            end_t[ids] = t_now[ids]
             success[ids] = trunc[ids] & ~term[ids]
             for i in ids.tolist():
                 if term[i]:
@@ -92,8 +95,8 @@ def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None 
             alive &= ~done
         if not alive.any():
             break
-    refs = env.world_refs.tolist()
-    frames = b.length[env.world_refs]
+    refs = env.world_refs.cpu().tolist()
+    frames = b.length.cpu()[refs]
     rows = {"reference": [b.units[r] for r in refs], "object": [b.objects[r] for r in refs],
             "split": [b.splits[r] for r in refs], "frames": frames.tolist(), "executed_frames": end_t.tolist(),
             "success": success.tolist(), "progress": (end_t.double() / (frames - 1).clamp(min=1).double()).tolist(),

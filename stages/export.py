@@ -107,31 +107,30 @@ def rollout_episodes(env: TrackingEnv, model, max_steps: int | None = None) -> l
         q, v = s.qpos.float(), s.qvel.float()
         sens = s.sensordata.float()[:, ix.contact: ix.contact + 4 * nh].reshape(n, nh, 4)
         rows = b.rows(env.ref, env.t)
-        rec["robot_qpos"].append(q[:, : names.NQ_ROBOT].clone())
-        rec["robot_qvel"].append(v[:, : names.NV_ROBOT].clone())
-        rec["actions"].append(action.clone())
-        rec["joint_targets"].append(target.clone())
-        rec["object_pose"].append(torch.cat([c.object_pos, c.object_quat], -1).clone())
-        rec["object_vel"].append(c.object_vel.clone())
-        rec["link_pos"].append(c.link_pos.clone())
-        rec["link_quat"].append(c.link_quat.clone())
-        rec["contact_flags"].append(c.link_contact.clone())
-        rec["contact_force"].append(sens[..., 1:].clone())
-        rec["contact_force_norm"].append(c.link_force.clone())
-        rec["ref_contact_label"].append(b.take("contact_label", rows).clone())
+        for k, x in (("robot_qpos", q[:, : names.NQ_ROBOT]), ("robot_qvel", v[:, : names.NV_ROBOT]),
+                     ("actions", action), ("joint_targets", target),
+                     ("object_pose", torch.cat([c.object_pos, c.object_quat], -1)), ("object_vel", c.object_vel),
+                     ("link_pos", c.link_pos), ("link_quat", c.link_quat), ("contact_flags", c.link_contact),
+                     ("contact_force", sens[..., 1:]), ("contact_force_norm", c.link_force),
+                     ("ref_contact_label", b.take("contact_label", rows))):
+            rec[k].append(x.detach().cpu().clone())
 
     start_target = b.take("joint_pos", b.rows(env.ref, env.t))
-    record(torch.zeros(n, env.num_actions), torch.maximum(torch.minimum(start_target, env.ctrl_hi), env.ctrl_lo))
+    record(torch.zeros(n, env.num_actions, device=env.device),
+           torch.maximum(torch.minimum(start_target, env.ctrl_hi), env.ctrl_lo))
     end = torch.zeros(n, dtype=torch.long)
     success = torch.zeros(n, dtype=torch.bool)
     reason = [""] * n
     err_sum = None
     count = torch.zeros(n, dtype=torch.long)
     limit = int(b.length.max()) if max_steps is None else max_steps
+    model = model.to(env.device)
     for step in range(limit):
         obs, r, term, trunc, info = env.step(model.act_deterministic(obs.actor))
         record(env.action, env.target)
-        err = env.tracking_errors()
+        term, trunc = term.cpu(), trunc.cpu()
+        info = {"terminations": {k: v.cpu() for k, v in info["terminations"].items()}}
+        err = {k: v.cpu() for k, v in env.tracking_errors().items()}
         if err_sum is None:
             err_sum = {k: torch.zeros(n, dtype=torch.float64) for k in err}
         for k, v in err.items():
@@ -150,10 +149,10 @@ def rollout_episodes(env: TrackingEnv, model, max_steps: int | None = None) -> l
     out = []
     for i in range(n):
         e = int(end[i]) + 1
-        ref = int(env.world_refs[i])
+        ref = int(env.world_refs[i].item())
         ep = {k: v[i, :e].numpy() for k, v in stacked.items()}
         ep.update(reference=b.units[ref], object=b.objects[ref], split=b.splits[ref], success=bool(success[i]),
-                  progress=float(end[i]) / max(1, int(b.length[ref]) - 1), termination=reason[i],
+                  progress=float(end[i]) / max(1, int(b.length[ref].item()) - 1), termination=reason[i],
                   errors={k: float(v[i] / max(1, int(count[i]))) for k, v in (err_sum or {}).items()})
         out.append(ep)
     return out

@@ -71,6 +71,12 @@ class ReferenceBank:
         tl = torch.minimum(torch.clamp(t, min=0), self.length[ref] - 1)
         return self.offset[ref] + tl
 
+    def to(self, device: torch.device | str) -> ReferenceBank:
+        """The same bank with every tensor on ``device``."""
+        d = torch.device(device)
+        return ReferenceBank(self.units, self.objects, self.splits, self.fps, self.offset.to(d), self.length.to(d),
+                             {k: v.to(d) for k, v in self.fields.items()})
+
     def take(self, name: str, rows: Tensor) -> Tensor:
         """Field ``name`` at flat ``rows`` (any shape): ``index_select``, which unlike advanced
         indexing stays fast for small batches on a busy multi-threaded CPU (3 ms vs 4 µs measured)."""

@@ -101,7 +101,7 @@ def contact_match(ctx: StepContext, force_ref: float = 10.0) -> Tensor:
 
 
 def foot_slide(ctx: StepContext) -> Tensor:
-    feet = torch.tensor(FEET)
+    feet = torch.tensor(FEET, device=ctx.link_pos.device)
     v = (ctx.link_pos.index_select(1, feet)[..., :2] - ctx.prev_link_pos.index_select(1, feet)[..., :2]) / ctx.dt
     return (torch.linalg.vector_norm(v, dim=-1) * ctx.foot_contact.float()).sum(-1)
 

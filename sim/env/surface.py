@@ -53,6 +53,12 @@ class SurfaceGrids:
         self.shape = torch.stack(shape)
         self.offset = torch.tensor(offset[:-1], dtype=torch.long)
 
+    def to(self, device: torch.device | str) -> SurfaceGrids:
+        """Move the grids to ``device`` (in place); returns self."""
+        for k in ("values", "normals", "origin", "shape", "offset"):
+            setattr(self, k, getattr(self, k).to(device))
+        return self
+
     def query(self, obj: Tensor, points: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """``(sdf (N, K), closest (N, K, 3), normal (N, K, 3))`` for ``points (N, K, 3)`` (object frames, m)
         of worlds with object indices ``obj (N,)``."""
@@ -66,8 +72,8 @@ class SurfaceGrids:
         i0 = torch.minimum(uc.floor().long(), shp - 2)
         t = uc - i0.float()
         sy, sz = shp[..., 1] * shp[..., 2], shp[..., 2]
-        sdf = torch.zeros(n, k)
-        nrm = torch.zeros(n, k, 3)
+        sdf = torch.zeros(n, k, device=p.device)
+        nrm = torch.zeros(n, k, 3, device=p.device)
         for dx in (0, 1):
             wx = t[..., 0] if dx else 1.0 - t[..., 0]
             for dy in (0, 1):

@@ -48,7 +48,7 @@ def object_gravity(ctx: StepContext, threshold: float = 0.3) -> Tensor:
 
 
 def end_effector_z(ctx: StepContext, threshold: float = 0.25) -> Tensor:
-    idx = torch.tensor(ANKLES + WRISTS)
+    idx = torch.tensor(ANKLES + WRISTS, device=ctx.link_pos.device)
     z, zr = ctx.link_pos.index_select(1, idx)[..., 2], ctx.ref_link_pos.index_select(1, idx)[..., 2]
     return ((z - zr).abs() > threshold).any(-1)
 

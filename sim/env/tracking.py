@@ -157,6 +157,23 @@ class TrackingEnv:
         self.ctx: StepContext | None = None
         self.target = torch.zeros(n, self.num_actions)  # the PD targets of the last step (rad)
         self._obs: EnvObs | None = None
+        self.device = torch.device(getattr(self.backend, "device", "cpu"))
+        if self.device.type != "cpu":
+            self._to_device()
+
+    def _to_device(self) -> None:
+        """Keep every per-world tensor, the references and the surface grids on the backend's device
+        (the sampler and the randomisation draw on the CPU generator and are moved per reset)."""
+        d = self.device
+        self.bank = self.bank.to(d)
+        self.surface.to(d)
+        for k in ("world_obj", "bps", "action_scale", "ctrl_lo", "ctrl_hi", "body_soft_limits", "default_joint_pos",
+                  "act_qpos", "act_qvel", "future", "ref", "t", "start", "steps", "action", "prev_action",
+                  "contact_lost", "prev_link_pos", "target"):
+            setattr(self, k, getattr(self, k).to(d))
+        if self.world_refs is not None:
+            self.world_refs = self.world_refs.to(d)
+        self.ep_sums = {k: v.to(d) for k, v in self.ep_sums.items()}
 
     # ---- dimensions --------------------------------------------------------------
     def _ensure_obs(self) -> EnvObs:
@@ -237,21 +254,21 @@ class TrackingEnv:
         g = self.gen
 
         def u(*shape: int) -> Tensor:
-            return 2.0 * torch.rand(*shape, generator=g) - 1.0
+            return (2.0 * torch.rand(*shape, generator=g) - 1.0).to(ref.device)
 
         q = b.take("qpos", rows).double().clone()
         v = b.take("qvel", rows).double().clone()
         q[:, :2] += rc.root_pos * u(k, 2).double()
         yaw = rc.root_yaw * u(k).double()
-        dq = torch.stack([torch.cos(yaw / 2), torch.zeros(k, dtype=torch.float64), torch.zeros(k, dtype=torch.float64),
-                          torch.sin(yaw / 2)], dim=-1)
+        zero = torch.zeros_like(yaw)
+        dq = torch.stack([torch.cos(yaw / 2), zero, zero, torch.sin(yaw / 2)], dim=-1)
         q[:, 3:7] = quat_mul(dq, q[:, 3:7])
         body = list(names.BODY_QPOS_INDEX)
         q[:, body] += rc.joint_pos * u(k, len(body)).double()
         v[:, :3] += rc.root_vel * u(k, 3).double()
         v[:, [i - 1 for i in body]] += rc.joint_vel * u(k, len(body)).double()
-        lo = torch.as_tensor(self.index.body_limits[:, 0])
-        hi = torch.as_tensor(self.index.body_limits[:, 1])
+        lo = torch.as_tensor(self.index.body_limits[:, 0], device=q.device)
+        hi = torch.as_tensor(self.index.body_limits[:, 1], device=q.device)
         q[:, body] = torch.maximum(torch.minimum(q[:, body], hi), lo)
         op = b.take("object_pos", rows).double().clone()
         op[:, :2] += rc.object_pos * u(k, 2).double()
@@ -268,9 +285,10 @@ class TrackingEnv:
             return
         if ref is None or start is None:
             if self.world_refs is not None:
-                ref, start = self.world_refs[ids], torch.zeros(len(ids), dtype=torch.long)
+                ref, start = self.world_refs[ids], torch.zeros(len(ids), dtype=torch.long, device=ids.device)
             else:
                 ref, start = self.sampler.sample([self.world_objects[i] for i in ids.tolist()], self.gen)
+                ref, start = ref.to(ids.device), start.to(ids.device)
         self.ref[ids], self.t[ids], self.start[ids] = ref, start, start
         self.steps[ids] = 0
         self.action[ids] = 0.0
@@ -282,7 +300,7 @@ class TrackingEnv:
         self.backend.set_params(ids, params)
         qpos, qvel, ctrl = self._initial_state(ref, start)
         self.backend.reset(ids, qpos, qvel, ctrl)
-        self.prev_link_pos[ids] = self.backend.state().link_pos[ids].float()
+        self.prev_link_pos[ids] = self.backend.state().link_pos[ids].float().to(self.device)
 
     def _nominal_dampratio(self) -> float:
         f = getattr(self.backend, "nominal_dampratio", None)
@@ -290,8 +308,8 @@ class TrackingEnv:
 
     def reset(self, ref: Tensor | None = None, start: Tensor | None = None) -> EnvObs:
         """Reset every world (sampled starts, or the given ``ref``/``start`` per world); returns observations."""
-        ids = torch.arange(self.num_envs)
-        self._reset_worlds(ids, ref, start)
+        ids = torch.arange(self.num_envs, device=self.device)
+        self._reset_worlds(ids, None if ref is None else ref.to(self.device), None if start is None else start.to(self.device))
         self.ctx = self._context()
         self._obs = self._observe(self.ctx)
         return self._obs
@@ -300,7 +318,7 @@ class TrackingEnv:
     def step(self, actions: Tensor) -> tuple[EnvObs, Tensor, Tensor, Tensor, dict]:
         self._ensure_obs()
         cfg, b = self.cfg, self.bank
-        a = torch.clamp(actions.detach().float(), -cfg.action.clip, cfg.action.clip)
+        a = torch.clamp(actions.detach().float().to(self.device), -cfg.action.clip, cfg.action.clip)
         self.prev_action = self.action
         self.action = a
         nxt = b.take("joint_pos", b.rows(self.ref, self.t + 1))
@@ -315,7 +333,7 @@ class TrackingEnv:
         ctx.contact_lost_steps = self.contact_lost
 
         terms = {k: term(ctx) for k, term in cfg.rewards.items()}
-        reward = torch.zeros(self.num_envs)
+        reward = torch.zeros(self.num_envs, device=self.device)
         for k, v in terms.items():
             wv = cfg.rewards[k].weight * v
             reward = reward + wv
@@ -338,7 +356,7 @@ class TrackingEnv:
         if bool(done.any()):
             ids = torch.nonzero(done).flatten()
             info["episode"] = self._episode_log(ids, fired, nan, truncated)
-            self.sampler.update(self.ref[ids], self.start[ids], terminated[ids])
+            self.sampler.update(self.ref[ids].cpu(), self.start[ids].cpu(), terminated[ids].cpu())
             if nan.any():
                 self.nan_resets += int(nan.sum())
                 log.warning("%d world(s) with non-finite physics state reset", int(nan.sum()))
