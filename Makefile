@@ -12,6 +12,7 @@ ASSET_WHEELS := holosoma-retargeting==0.1.0 mjlab==1.6.0
 
 run: $(STAMP)
 	$(BIN)/weave run
+	$(BIN)/weave report --out artifacts/report.html
 
 test: $(STAMP)
 	$(BIN)/pytest -q

@@ -238,5 +238,12 @@ def report(
             clips.close()
     missing = {k: v for k, v in res.sections.items() if v != "ok"}
     typer.echo(f"wrote {res.path}  ({res.bytes / 1e6:.2f} MB, {res.media} clips)")
+    exp = plan.stage("export") if "export" in plan.order else None
+    if exp is not None:
+        for unit, key in exp.keys.items():
+            if plan.store.exists("export", unit, key):
+                root = plan.store.path("export", unit, key)
+                typer.echo(f"dataset:   {root}/data.zarr (+ episodes.parquet)\n"
+                           f"data card: {root}/DATACARD.md\nLeRobot:   {root}/lerobot")
     for k, v in missing.items():
         typer.echo(f"  {k}: {v}", err=True)
