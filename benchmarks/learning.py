@@ -5,9 +5,17 @@ Trains the tracking policy on the train references of the bundled default
 this machine with the CPU backend, then evaluates the trained policy and the
 same network at initialisation with the evaluation protocol of ``stages
 .evaluate`` (deterministic, every train reference from its first frame, no
-randomisation): progress rate and mean step reward. Prints a table and, as the
-last line, one JSON object ``{"progress_rate_trained", "progress_rate_untrained",
-"reward_trained", "reward_untrained", "iterations", "minutes"}``.
+randomisation): progress rate and tracking reward. The tracking reward is
+reported two ways, because a policy that survives longer also tracks the
+harder later frames: ``reward`` = the mean over references of the episode's
+summed step reward (what the policy collects), and ``reward_per_step_common``
+= the mean step reward over the frames both policies executed (the common
+prefix of each reference; like for like). Prints a table and, as the last
+line, one JSON object ``{"progress_rate_trained", "progress_rate_untrained",
+"reward_trained", "reward_untrained", "reward_per_step_common_trained",
+"reward_per_step_common_untrained", "iterations", "minutes"}``. Saves both
+policies (``policy.pt``, ``policy_init.pt``, loadable with
+``stages.policy_io.load_policy``) next to the curves.
 
     python benchmarks/learning.py [--minutes 30] [--worlds 64] [--out DIR]
 
@@ -18,11 +26,13 @@ Writes ``curves.csv`` and ``training_curves.png`` to ``--out`` (default
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import logging
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 from rich.console import Console
 from rich.table import Table
@@ -32,6 +42,7 @@ from policies.trainer import Trainer, curves_to_columns
 from sim.env.config import EnvConfig
 from sim.env.tracking import TrackingEnv
 from stages import evaluate, train
+from stages.policy_io import save_policy
 
 log = logging.getLogger("learning")
 ROOT = Path(__file__).resolve().parent
@@ -57,8 +68,6 @@ def main() -> None:
                      actor_hidden=256, critic_hidden=256, critic_blocks=1, checkpoint_every=0)
     env = train.make_env(bank, p)
     trainer = Trainer(env, train.trainer_config(p), log_dir=None)
-    import copy
-
     init = copy.deepcopy(trainer.model)
     t0 = time.perf_counter()
     curves = trainer.train()
@@ -70,25 +79,37 @@ def main() -> None:
                       f"PPO, {bank.num_references} train references, {args.network} + {args.optimizer}, "
                       f"{args.worlds} worlds, {minutes:.0f} min CPU")
 
+    meta = train.policy_metadata(env)
+    save_policy(trainer.model, args.out / "policy.pt", meta)
+    save_policy(init, args.out / "policy_init.pt", meta)
     ev = TrackingEnv(bank, EnvConfig.evaluation(), world_refs=list(range(bank.num_references)))
     res = {}
     for name, model in (("trained", trainer.model.eval()), ("untrained", init.eval())):
-        df = evaluate.evaluate_policy(ev, model)
+        df = evaluate.evaluate_policy(ev, model, keep_rewards=True)
         res[name] = df
-        df.to_csv(args.out / f"eval_{name}.csv", index=False)
+        df.drop(columns=["rewards"]).to_csv(args.out / f"eval_{name}.csv", index=False)
     ev.close()
+    common = {k: [] for k in res}
+    for a, b in zip(res["trained"].rewards, res["untrained"].rewards):
+        m = min(len(a), len(b))
+        common["trained"].append(float(np.mean(a[:m])))
+        common["untrained"].append(float(np.mean(b[:m])))
     t = Table(title=f"Train split ({bank.num_references} references), {len(curves)} iterations in {minutes:.1f} min")
-    for c in ("policy", "success", "progress", "reward/step", "E_anchor_p_cm", "E_body_p_cm", "E_obj_p_cm"):
+    for c in ("policy", "success", "progress", "episode reward", "reward/step", "reward/step (common frames)",
+              "E_anchor_p_cm", "E_body_p_cm", "E_obj_p_cm"):
         t.add_column(c, justify="right")
     for name, df in res.items():
-        t.add_row(name, f"{df.success.mean():.3f}", f"{df.progress.mean():.3f}", f"{df.reward_per_step.mean():.3f}",
+        t.add_row(name, f"{df.success.mean():.3f}", f"{df.progress.mean():.3f}", f"{df.episode_return.mean():.1f}",
+                  f"{df.reward_per_step.mean():.3f}", f"{np.mean(common[name]):.3f}",
                   f"{df.E_anchor_p_cm.mean():.1f}", f"{df.E_body_p_cm.mean():.1f}", f"{df.E_obj_p_cm.mean():.1f}")
     Console().print(t)
     print(json.dumps({
         "progress_rate_trained": round(float(res["trained"].progress.mean()), 4),
         "progress_rate_untrained": round(float(res["untrained"].progress.mean()), 4),
-        "reward_trained": round(float(res["trained"].reward_per_step.mean()), 4),
-        "reward_untrained": round(float(res["untrained"].reward_per_step.mean()), 4),
+        "reward_trained": round(float(res["trained"].episode_return.mean()), 3),
+        "reward_untrained": round(float(res["untrained"].episode_return.mean()), 3),
+        "reward_per_step_common_trained": round(float(np.mean(common["trained"])), 4),
+        "reward_per_step_common_untrained": round(float(np.mean(common["untrained"])), 4),
         "iterations": len(curves),
         "minutes": round(minutes, 2),
     }))

@@ -59,8 +59,12 @@ class Params(StageParams):
 
 
 @torch.no_grad()
-def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None = None) -> pd.DataFrame:
-    """One deterministic episode per world (its fixed reference, from frame 0); a row per world."""
+def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None = None,
+                    keep_rewards: bool = False) -> pd.DataFrame:
+    """One deterministic episode per world (its fixed reference, from frame 0); a row per world.
+
+    ``episode_return`` is the episode's summed step reward; ``keep_rewards`` adds a column
+    ``rewards`` with each episode's per-step rewards (for comparisons over common frames)."""
     n, b = env.num_envs, env.bank
     obs = env.reset()
     alive = torch.ones(n, dtype=torch.bool)
@@ -71,6 +75,7 @@ def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None 
     end_t = torch.zeros(n, dtype=torch.long)
     reason = np.array([""] * n, dtype=object)
     limit = int(b.length.max()) if max_steps is None else max_steps
+    trace: list[torch.Tensor] = []
     model = model.to(env.device)
     for _ in range(limit):
         obs, r, term, trunc, info = env.step(model.act_deterministic(obs.actor))
@@ -80,6 +85,8 @@ def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None 
         for k in ERRORS:
             sums[k] += torch.where(alive, err[k].double(), 0.0)
         reward += torch.where(alive, r.double(), 0.0)
+        if keep_rewards:
+            trace.append(torch.where(alive, r.double(), torch.nan))
         count += alive.long()
         done = alive & (term | trunc | (count >= limit))
         if done.any():
@@ -100,7 +107,11 @@ def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None 
     rows = {"reference": [b.units[r] for r in refs], "object": [b.objects[r] for r in refs],
             "split": [b.splits[r] for r in refs], "frames": frames.tolist(), "executed_frames": end_t.tolist(),
             "success": success.tolist(), "progress": (end_t.double() / (frames - 1).clamp(min=1).double()).tolist(),
-            "termination": list(reason), "reward_per_step": (reward / count.clamp(min=1)).tolist()}
+            "termination": list(reason), "reward_per_step": (reward / count.clamp(min=1)).tolist(),
+            "episode_return": reward.tolist()}
+    if keep_rewards:
+        tr = torch.stack(trace, dim=1).numpy()
+        rows["rewards"] = [tr[i, : int(count[i])] for i in range(n)]
     for k in ERRORS:
         rows[k] = (sums[k] / count.clamp(min=1)).tolist()
     return pd.DataFrame(rows)
