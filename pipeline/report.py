@@ -308,7 +308,10 @@ def section_stages(plan: Plan) -> str:
                 if u["state"] == "stale":
                     parts.append(_notice(f"{stage}: the current key is {NOT_COMPUTED}; metrics of the older "
                                          f"artifact {u.get('shown_key', '')}"))
-                metrics = [{"metric": k, "value": v} for k, v in u["metrics"].items()]
+                # scalars here; nested metrics (evaluate's per-policy/per-object tables) have their own sections
+                metrics = [{"metric": k, "value": v} for k, v in u["metrics"].items()
+                           if not isinstance(v, list) and not (isinstance(v, dict) and any(
+                               isinstance(x, (dict, list)) for x in v.values()))]
                 parts.append(_table(metrics, ["metric", "value"]) if metrics else _notice("no metrics"))
             else:
                 parts.append(_notice(f"{stage}: {NOT_COMPUTED}"))
