@@ -1,0 +1,1 @@
+"""The reference-tracking environment: backends, MDP terms, references (see tracking.py)."""
