@@ -13,10 +13,13 @@ inside it), then ``mj_kinematics`` so link and site poses describe the
 end-of-step state, and copies the state rows into shared NumPy buffers that
 the environment reads as torch tensors without copying.
 
-Why not ``mujoco.rollout``: measured on this 2-core machine with 256 worlds of
-this model (``python benchmarks/env_speed.py`` prints both), ``rollout`` scales
-1.2× from one to two threads and its per-thread ``MjData`` does not keep a
-world's warm start between calls; the per-world pool scales ~1.65×.
+Why not ``mujoco.rollout``: its per-thread ``MjData`` moves between worlds, so
+a world's solver warm start is not kept from one call to the next. Speed is
+not the reason: on a quiet machine (``python benchmarks/sim_speed.py``, 256
+worlds, 2 threads, the table scene) rollout gave 14.3k physics steps/s and this
+per-world pool 10.1k (an earlier comparison made under heavy load had pointed
+the other way). Moving this backend onto ``rollout`` with explicit warm starts
+is the open performance item of the environment.
 """
 
 from __future__ import annotations
