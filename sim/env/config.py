@@ -98,6 +98,11 @@ class EnvConfig:
     sdf_padding: float = 0.10
     max_episode_s: float | None = None  # None: episodes end with their reference (truncation)
     auto_reset: bool = True
+    #: torch intra-op threads while the environment computes (None: leave torch's setting). The
+    #: physics pool owns the cores; with torch's own 2 threads competing, small-tensor ops that
+    #: enter an OpenMP region cost milliseconds (measured: 220 -> 60 ms of non-physics time per
+    #: 256-world step on this 2-core machine under load)
+    torch_threads: int | None = 1
     action: ActionConfig = field(default_factory=ActionConfig)
     reset: ResetConfig = field(default_factory=ResetConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)

@@ -28,9 +28,11 @@ One control step (50 Hz):
 
 from __future__ import annotations
 
+import functools
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -56,6 +58,25 @@ __all__ = ["EnvObs", "TrackingEnv", "assign_objects", "make_backend"]
 log = logging.getLogger(__name__)
 
 N_TIPS = len(names.FINGERTIP_SITES)
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _torch_threads(method: F) -> F:
+    """Run ``method`` with ``cfg.torch_threads`` torch intra-op threads (restored afterwards)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        want = self.cfg.torch_threads
+        if want is None:
+            return method(self, *args, **kwargs)
+        prev = torch.get_num_threads()
+        torch.set_num_threads(want)
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            torch.set_num_threads(prev)
+
+    return wrapper  # type: ignore[return-value]
 N_HAND_LINKS = len(names.HAND_CONTACT_LINKS)
 
 
@@ -306,6 +327,7 @@ class TrackingEnv:
         f = getattr(self.backend, "nominal_dampratio", None)
         return float(f()) if f is not None else 1.0
 
+    @_torch_threads
     def reset(self, ref: Tensor | None = None, start: Tensor | None = None) -> EnvObs:
         """Reset every world (sampled starts, or the given ``ref``/``start`` per world); returns observations."""
         ids = torch.arange(self.num_envs, device=self.device)
@@ -315,6 +337,7 @@ class TrackingEnv:
         return self._obs
 
     # ---- step -------------------------------------------------------------------
+    @_torch_threads
     def step(self, actions: Tensor) -> tuple[EnvObs, Tensor, Tensor, Tensor, dict]:
         self._ensure_obs()
         cfg, b = self.cfg, self.bank
