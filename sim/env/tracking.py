@@ -20,8 +20,9 @@ One control step (50 Hz):
    start (robot and object from the reference, small noise, fresh
    randomisation) unless ``auto_reset`` is off;
 4. observations of the (post-reset) state are returned; ``info
-   ["final_critic_obs"]`` holds the critic observations of the pre-reset state
-   (bootstrap values for truncated episodes), ``info["episode"]`` per-episode
+   ["final_critic_obs"]`` holds, in the rows of truncated worlds, the critic
+   observations of their pre-reset state (bootstrap values; they are computed
+   only when some world was truncated), ``info["episode"]`` per-episode
    means of the finished episodes (reward-term sums, length, termination
    fractions).
 """
@@ -374,8 +375,10 @@ class TrackingEnv:
         self.ctx = ctx
         done = terminated | truncated
         info: dict = {"terminations": fired, "nan": nan, "reward_terms": terms}
-        obs = self._observe(ctx)
-        info["final_critic_obs"] = obs.critic
+        reset_now = bool(done.any()) and cfg.auto_reset
+        # the pre-reset observations are only needed for bootstrapping truncated worlds; skip them otherwise
+        obs = self._observe(ctx) if not reset_now or bool(truncated.any()) else None
+        final_critic = obs.critic if obs is not None else None
         if bool(done.any()):
             ids = torch.nonzero(done).flatten()
             info["episode"] = self._episode_log(ids, fired, nan, truncated)
@@ -389,6 +392,9 @@ class TrackingEnv:
                 obs = self._observe(self.ctx)
         else:
             info["episode"] = {}
+        assert obs is not None
+        # rows of truncated worlds: their pre-reset state; other rows (unused by the learner) may be post-reset
+        info["final_critic_obs"] = final_critic if final_critic is not None else obs.critic
         self._obs = obs
         return obs, reward, terminated, truncated, info
 
