@@ -28,7 +28,6 @@ from typing import Literal
 
 import numpy as np
 import pandas as pd
-import torch
 from pydantic import Field
 
 from pipeline.stage import Inputs, Metrics, StageError, StageParams
@@ -37,6 +36,7 @@ from policies.actor_critic import ActorCritic
 from sim.env.config import EnvConfig
 from sim.env.references import ReferenceBank, ReferenceError
 from sim.env.tracking import TrackingEnv
+from stages.episodes import run_episodes
 from stages.policy_io import load_artifact_policy
 
 __all__ = ["Params", "run", "HEADLINE", "SCHEMA", "ERRORS", "evaluate_policy", "summarise", "POLICIES"]
@@ -58,62 +58,27 @@ class Params(StageParams):
     policies: list[Literal["trained", "untrained"]] = ["trained", "untrained"]
 
 
-@torch.no_grad()
 def evaluate_policy(env: TrackingEnv, model: ActorCritic, max_steps: int | None = None,
                     keep_rewards: bool = False) -> pd.DataFrame:
     """One deterministic episode per world (its fixed reference, from frame 0); a row per world.
 
     ``episode_return`` is the episode's summed step reward; ``keep_rewards`` adds a column
     ``rewards`` with each episode's per-step rewards (for comparisons over common frames)."""
-    n, b = env.num_envs, env.bank
-    obs = env.reset()
-    alive = torch.ones(n, dtype=torch.bool)
-    sums = {k: torch.zeros(n, dtype=torch.float64) for k in ERRORS}
-    reward = torch.zeros(n, dtype=torch.float64)
-    count = torch.zeros(n, dtype=torch.long)
-    success = torch.zeros(n, dtype=torch.bool)
-    end_t = torch.zeros(n, dtype=torch.long)
-    reason = np.array([""] * n, dtype=object)
-    limit = int(b.length.max()) if max_steps is None else max_steps
-    trace: list[torch.Tensor] = []
-    model = model.to(env.device)
-    for _ in range(limit):
-        obs, r, term, trunc, info = env.step(model.act_deterministic(obs.actor))
-        r, term, trunc, t_now = r.cpu(), term.cpu(), trunc.cpu(), env.t.cpu()
-        info = {"terminations": {k: v.cpu() for k, v in info["terminations"].items()}, "nan": info["nan"].cpu()}
-        err = {k: v.cpu() for k, v in env.tracking_errors().items()}
-        for k in ERRORS:
-            sums[k] += torch.where(alive, err[k].double(), 0.0)
-        reward += torch.where(alive, r.double(), 0.0)
-        if keep_rewards:
-            trace.append(torch.where(alive, r.double(), torch.nan))
-        count += alive.long()
-        done = alive & (term | trunc | (count >= limit))
-        if done.any():
-            ids = torch.nonzero(done).flatten()
-            end_t[ids] = t_now[ids]
-            success[ids] = trunc[ids] & ~term[ids]
-            for i in ids.tolist():
-                if term[i]:
-                    fired = [k for k, v in info["terminations"].items() if bool(v[i])] or (["nan"] if info["nan"][i] else [])
-                    reason[i] = "+".join(fired)
-                else:
-                    reason[i] = "end_of_reference" if trunc[i] else "time_limit"
-            alive &= ~done
-        if not alive.any():
-            break
+    b = env.bank
+    out = run_episodes(env, model, max_steps, keep_rewards=keep_rewards)
     refs = env.world_refs.cpu().tolist()
     frames = b.length.cpu()[refs]
     rows = {"reference": [b.units[r] for r in refs], "object": [b.objects[r] for r in refs],
-            "split": [b.splits[r] for r in refs], "frames": frames.tolist(), "executed_frames": end_t.tolist(),
-            "success": success.tolist(), "progress": (end_t.double() / (frames - 1).clamp(min=1).double()).tolist(),
-            "termination": list(reason), "reward_per_step": (reward / count.clamp(min=1)).tolist(),
-            "episode_return": reward.tolist()}
-    if keep_rewards:
-        tr = torch.stack(trace, dim=1).numpy()
-        rows["rewards"] = [tr[i, : int(count[i])] for i in range(n)]
+            "split": [b.splits[r] for r in refs], "frames": frames.tolist(), "executed_frames": out.end_t.tolist(),
+            "success": out.success.tolist(),
+            "progress": (out.end_t.double() / (frames - 1).clamp(min=1).double()).tolist(),
+            "termination": out.reason, "reward_per_step": (out.reward_sum / out.steps.clamp(min=1)).tolist(),
+            "episode_return": out.reward_sum.tolist()}
+    if out.rewards is not None:
+        tr = out.rewards.numpy()
+        rows["rewards"] = [tr[i, : int(out.steps[i])] for i in range(env.num_envs)]
     for k in ERRORS:
-        rows[k] = (sums[k] / count.clamp(min=1)).tolist()
+        rows[k] = out.error_mean[k].tolist()
     return pd.DataFrame(rows)
 
 

@@ -54,6 +54,7 @@ from sim.env.references import ReferenceBank, ReferenceError
 from sim.env.tracking import TrackingEnv
 from sim.kinematics import RobotKinematics
 from sim.robot import names
+from stages.episodes import run_episodes
 from stages.lerobot_layout import write_lerobot
 from stages.policy_io import load_artifact_policy
 
@@ -93,12 +94,10 @@ class Params(StageParams):
     max_seconds: float | None = Field(None, gt=0, description="cap on each episode (None: the whole reference)")
 
 
-@torch.no_grad()
 def rollout_episodes(env: TrackingEnv, model, max_steps: int | None = None) -> list[dict]:
-    """Run one deterministic episode per world; returns per-world dicts of per-frame arrays + outcome."""
+    """One deterministic episode per world (:func:`stages.episodes.run_episodes`), recording every
+    frame; returns per-world dicts of per-frame arrays and the outcome."""
     n, b, ix = env.num_envs, env.bank, env.index
-    obs = env.reset()
-    alive = torch.ones(n, dtype=torch.bool)
     rec: dict[str, list[torch.Tensor]] = {k: [] for k in FIELDS if k not in ("hand_link_pos",)}
     nh = len(names.HAND_CONTACT_LINKS)
 
@@ -115,45 +114,16 @@ def rollout_episodes(env: TrackingEnv, model, max_steps: int | None = None) -> l
                      ("ref_contact_label", b.take("contact_label", rows))):
             rec[k].append(x.detach().cpu().clone())
 
-    start_target = b.take("joint_pos", b.rows(env.ref, env.t))
-    record(torch.zeros(n, env.num_actions, device=env.device),
-           torch.maximum(torch.minimum(start_target, env.ctrl_hi), env.ctrl_lo))
-    end = torch.zeros(n, dtype=torch.long)
-    success = torch.zeros(n, dtype=torch.bool)
-    reason = [""] * n
-    err_sum = None
-    count = torch.zeros(n, dtype=torch.long)
-    limit = int(b.length.max()) if max_steps is None else max_steps
-    model = model.to(env.device)
-    for step in range(limit):
-        obs, r, term, trunc, info = env.step(model.act_deterministic(obs.actor))
-        record(env.action, env.target)
-        term, trunc = term.cpu(), trunc.cpu()
-        info = {"terminations": {k: v.cpu() for k, v in info["terminations"].items()}}
-        err = {k: v.cpu() for k, v in env.tracking_errors().items()}
-        if err_sum is None:
-            err_sum = {k: torch.zeros(n, dtype=torch.float64) for k in err}
-        for k, v in err.items():
-            err_sum[k] += torch.where(alive, v.double(), 0.0)
-        count += alive.long()
-        done = alive & (term | trunc | (count >= limit))
-        for i in torch.nonzero(done).flatten().tolist():
-            end[i] = step + 1
-            success[i] = bool(trunc[i] and not term[i])
-            reason[i] = ("+".join(k for k, v in info["terminations"].items() if bool(v[i])) or "nan") if term[i] \
-                else ("end_of_reference" if trunc[i] else "time_limit")
-        alive &= ~done
-        if not alive.any():
-            break
+    res = run_episodes(env, model, max_steps, record=record)
     stacked = {k: torch.stack(v, dim=1) for k, v in rec.items()}  # (n, steps+1, ...)
     out = []
     for i in range(n):
-        e = int(end[i]) + 1
+        e = int(res.steps[i]) + 1  # frame 0 plus every executed step
         ref = int(env.world_refs[i].item())
         ep = {k: v[i, :e].numpy() for k, v in stacked.items()}
-        ep.update(reference=b.units[ref], object=b.objects[ref], split=b.splits[ref], success=bool(success[i]),
-                  progress=float(end[i]) / max(1, int(b.length[ref].item()) - 1), termination=reason[i],
-                  errors={k: float(v[i] / max(1, int(count[i]))) for k, v in (err_sum or {}).items()})
+        ep.update(reference=b.units[ref], object=b.objects[ref], split=b.splits[ref], success=bool(res.success[i]),
+                  progress=float(res.end_t[i]) / max(1, int(b.length[ref].item()) - 1), termination=res.reason[i],
+                  errors={k: float(v[i]) for k, v in res.error_mean.items()})
         out.append(ep)
     return out
 

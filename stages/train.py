@@ -24,6 +24,7 @@ definition, the train references.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import shutil
 import time
@@ -186,7 +187,7 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
         n_critic = sum(p.numel() for p in trainer.model.critic.parameters())
         out.attrs(schema=SCHEMA, references=list(bank.units), objects=sorted(set(bank.objects)),
                   world_objects=list(env.world_objects), policy=meta, actor_params=n_actor, critic_params=n_critic,
-                  trainer=_jsonable_cfg(cfg))
+                  trainer=dataclasses.asdict(cfg))
         last = curves[-1]
         tail = table.tail(max(1, len(table) // 10))
         return {
@@ -202,8 +203,3 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     finally:
         env.close()
 
-
-def _jsonable_cfg(cfg: TrainerConfig) -> dict:
-    import dataclasses
-
-    return dataclasses.asdict(cfg)

@@ -1,0 +1,91 @@
+"""Deterministic episodes of a policy, one per world: the loop ``evaluate`` and ``export`` share.
+
+Not a stage (stages never import each other; both import this). Every world of
+an environment built with fixed ``world_refs`` and ``auto_reset`` off runs its
+reference from frame 0 with the policy's mean action until it terminates, is
+truncated at the end of its reference, or reaches ``max_steps``. Results are
+gathered on the CPU whatever the environment's device.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+from torch import Tensor
+
+from policies.actor_critic import ActorCritic
+from sim.env.tracking import TrackingEnv
+
+__all__ = ["EpisodeOutcome", "run_episodes"]
+
+#: ``record(action (N, 41), pd_target (N, 41))``: called once after the reset (zero action, the
+#: reference's first targets) and after every step (with the env state of that step)
+Recorder = Callable[[Tensor, Tensor], None]
+
+
+@dataclass
+class EpisodeOutcome:
+    """Per world (CPU): ``end_t`` the frame the episode ended at, ``steps`` the steps it executed,
+    ``success`` (truncated at the end of the reference, not terminated), ``reason`` (fired
+    terminations joined by ``+``, ``nan``, ``end_of_reference`` or ``time_limit``), ``reward_sum``,
+    ``error_mean`` (per-world mean of each ``TrackingEnv.tracking_errors`` term over the executed
+    steps) and, with ``keep_rewards``, ``rewards`` (N, steps) with NaN after each episode's end."""
+
+    end_t: Tensor
+    steps: Tensor
+    success: Tensor
+    reason: list[str]
+    reward_sum: Tensor
+    error_mean: dict[str, Tensor]
+    rewards: Tensor | None = field(default=None)
+
+
+@torch.no_grad()
+def run_episodes(env: TrackingEnv, model: ActorCritic, max_steps: int | None = None, *,
+                 keep_rewards: bool = False, record: Recorder | None = None) -> EpisodeOutcome:
+    n, b = env.num_envs, env.bank
+    obs = env.reset()
+    model = model.to(env.device)
+    if record is not None:
+        first = b.take("joint_pos", b.rows(env.ref, env.t))
+        record(torch.zeros(n, env.num_actions, device=env.device),
+               torch.maximum(torch.minimum(first, env.ctrl_hi), env.ctrl_lo))
+    alive = torch.ones(n, dtype=torch.bool)
+    sums: dict[str, Tensor] = {}
+    reward = torch.zeros(n, dtype=torch.float64)
+    count = torch.zeros(n, dtype=torch.long)
+    success = torch.zeros(n, dtype=torch.bool)
+    end_t = torch.zeros(n, dtype=torch.long)
+    reason = [""] * n
+    trace: list[Tensor] = []
+    limit = int(b.length.max()) if max_steps is None else max_steps
+    for _ in range(limit):
+        obs, r, term, trunc, info = env.step(model.act_deterministic(obs.actor))
+        if record is not None:
+            record(env.action, env.target)
+        r, term, trunc, t_now = r.cpu(), term.cpu(), trunc.cpu(), env.t.cpu()
+        fired = {k: v.cpu() for k, v in info["terminations"].items()}
+        nan = info["nan"].cpu()
+        for k, v in env.tracking_errors().items():
+            sums.setdefault(k, torch.zeros(n, dtype=torch.float64))
+            sums[k] += torch.where(alive, v.cpu().double(), 0.0)
+        reward += torch.where(alive, r.double(), 0.0)
+        if keep_rewards:
+            trace.append(torch.where(alive, r.double(), torch.nan))
+        count += alive.long()
+        done = alive & (term | trunc | (count >= limit))
+        for i in torch.nonzero(done).flatten().tolist():
+            end_t[i] = t_now[i]
+            success[i] = bool(trunc[i] and not term[i])
+            if term[i]:
+                reason[i] = "+".join(k for k, v in fired.items() if bool(v[i])) or ("nan" if nan[i] else "")
+            else:
+                reason[i] = "end_of_reference" if trunc[i] else "time_limit"
+        alive &= ~done
+        if not alive.any():
+            break
+    steps = count.clamp(min=1)
+    return EpisodeOutcome(end_t, count, success, reason, reward, {k: v / steps for k, v in sums.items()},
+                          torch.stack(trace, dim=1) if keep_rewards else None)
