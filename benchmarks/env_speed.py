@@ -2,17 +2,24 @@
 
 For each world count, builds the environment on the bundled references (the
 ``annotate`` artifacts of the default DAG; run ``make run`` first), then
-measures
+measures, in control steps per second summed over worlds:
 
-* ``raw``: the backend stepping the same worlds of the same models with
-  constant controls (one control step = 4 physics substeps), no
-  observations, rewards or resets;
+* ``raw``: the backend alone stepping the same worlds of the same models with
+  constant controls and no observation, reward or reset work. The worlds
+  start where the environment starts them (reference state initialisation at
+  sampled frames, holding their objects) and each world holds the PD targets
+  of its start frame; every 50 control steps (1 s) all worlds are
+  re-initialised at fresh starts, untimed, so the physics keeps describing a
+  robot at a reference pose with its object, not one lying on the floor.
 * ``env``: ``TrackingEnv.step`` with zero actions (observations, rewards,
-  terminations, automatic resets of fallen worlds included).
+  terminations and automatic resets of failed worlds included). The time
+  spent inside the backend's ``step`` during this run is also recorded: its
+  share of the env time is the environment's overhead measured on exactly
+  the same physics workload (``physics share``).
 
-Both in control steps per second summed over worlds. Prints a table and, as
-its last line, one JSON object ``{"env_steps_per_s_64", "env_steps_per_s_256",
-"raw_steps_per_s", "ratio_to_raw"}`` (raw and ratio at 256 worlds).
+Prints a table and, as its last line, one JSON object ``{"env_steps_per_s_64",
+"env_steps_per_s_256", "raw_steps_per_s", "ratio_to_raw", "physics_share"}``
+(raw, ratio and share at the largest world count, 256 by default).
 
     python benchmarks/env_speed.py [--worlds 64 256] [--seconds 6] [--backend cpu|warp]
 """
@@ -36,26 +43,57 @@ from sim.env.tracking import TrackingEnv
 log = logging.getLogger("env_speed")
 
 
-def measure(env: TrackingEnv, seconds: float) -> tuple[float, float]:
-    """(raw, env) control steps/s."""
-    n = env.num_envs
-    env.reset()
-    ctrl = env.backend.state().qpos.new_zeros(n, env.num_actions).float() + env.default_joint_pos
+def _sync(device: torch.device) -> None:
+    """Wait for queued GPU work so a timer around it measures it."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def measure(env: TrackingEnv, seconds: float, hold_steps: int = 50) -> tuple[float, float, float]:
+    """(raw, env) control steps/s and the backend-step share of the env time."""
+    n, backend, bank = env.num_envs, env.backend, env.bank
     zero = torch.zeros(n, env.num_actions)
-    for _ in range(3):
-        env.step(zero)
-    out = {}
-    for mode in ("raw", "env"):
+
+    def start_targets() -> torch.Tensor:
         env.reset()
+        q = bank.take("joint_pos", bank.rows(env.ref, env.t))
+        return torch.maximum(torch.minimum(q, env.ctrl_hi), env.ctrl_lo)
+
+    for _ in range(3):  # warm-up (thread pool, caches)
+        env.step(zero)
+    ctrl = start_targets()
+    steps, busy = 0, 0.0
+    while busy < seconds:
+        if steps and steps % hold_steps == 0:
+            ctrl = start_targets()  # untimed
+        t0 = time.perf_counter()
+        backend.step(ctrl)
+        _sync(backend.device)
+        busy += time.perf_counter() - t0
+        steps += 1
+    raw = steps * n / busy
+
+    env.reset()
+    inner = 0.0
+    step = backend.step
+
+    def timed_step(c: torch.Tensor) -> None:
+        nonlocal inner
+        t0 = time.perf_counter()
+        step(c)
+        _sync(backend.device)
+        inner += time.perf_counter() - t0
+
+    backend.step = timed_step  # type: ignore[method-assign]
+    try:
         steps, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            if mode == "raw":
-                env.backend.step(ctrl)
-            else:
-                env.step(zero)
+            env.step(zero)
             steps += 1
-        out[mode] = steps * n / (time.perf_counter() - t0)
-    return out["raw"], out["env"]
+        total = time.perf_counter() - t0
+    finally:
+        backend.step = step  # type: ignore[method-assign]
+    return raw, steps * n / total, inner / total
 
 
 def main() -> None:
@@ -73,10 +111,10 @@ def main() -> None:
         rows[n] = measure(env, args.seconds)
         env.close()
     t = Table(title=f"TrackingEnv vs raw physics ({args.backend}, {args.threads} threads; control steps/s)")
-    for c in ("worlds", "raw", "env", "env / raw"):
+    for c in ("worlds", "raw", "env", "env / raw", "physics share of env time"):
         t.add_column(c, justify="right")
-    for n, (raw, e) in rows.items():
-        t.add_row(str(n), f"{raw:,.0f}", f"{e:,.0f}", f"{e / raw:.2f}")
+    for n, (raw, e, share) in rows.items():
+        t.add_row(str(n), f"{raw:,.0f}", f"{e:,.0f}", f"{e / raw:.2f}", f"{share:.2f}")
     Console().print(t)
     big = max(rows)
     print(json.dumps({
@@ -84,6 +122,7 @@ def main() -> None:
         "env_steps_per_s_256": round(rows[256][1]) if 256 in rows else None,
         "raw_steps_per_s": round(rows[big][0]),
         "ratio_to_raw": round(rows[big][1] / rows[big][0], 3),
+        "physics_share": round(rows[big][2], 3),
     }))
 
 

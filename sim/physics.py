@@ -154,6 +154,10 @@ class PhysicsConfig:
     cone: str = "elliptic"
     impratio: float = 10.0
     noslip_iterations: int = 0
+    # MuJoCo's constraint-island decomposition (on by default in 4.x). Off: the standing scene has
+    # one big island (robot + feet) and the box's, and splitting costs more than it saves
+    # (``benchmarks/sim_speed.py``, same run: single thread +5-10 %, rollout 256 worlds +4-7 %).
+    islands: bool = False
     body: ContactParams = field(default_factory=lambda: ContactParams(condim=1, friction=(0.6, 0.005, 0.0001)))
     foot: ContactParams = field(default_factory=lambda: ContactParams(condim=3, friction=(0.6, 0.005, 0.0001), priority=1))
     hand: ContactParams = field(default_factory=lambda: ContactParams(condim=4, friction=(1.0, 0.01, 0.0001), solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.005, 0.5, 2.0)))
@@ -220,3 +224,7 @@ def apply_options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
     o.cone = _CONES[cfg.cone]
     o.impratio = cfg.impratio
     o.noslip_iterations = cfg.noslip_iterations
+    if cfg.islands:
+        o.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    else:
+        o.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)

@@ -13,19 +13,22 @@ inside it), then ``mj_kinematics`` so link and site poses describe the
 end-of-step state, and copies the state rows into shared NumPy buffers that
 the environment reads as torch tensors without copying.
 
+Resets run on the same pool (``mj_forward`` per reset world).
+
 Why not ``mujoco.rollout``: its per-thread ``MjData`` moves between worlds, so
-a world's solver warm start is not kept from one call to the next. Speed is
-not the reason: on a quiet machine (``python benchmarks/sim_speed.py``, 256
-worlds, 2 threads, the table scene) rollout gave 14.3k physics steps/s and this
-per-world pool 10.1k (an earlier comparison made under heavy load had pointed
-the other way). Moving this backend onto ``rollout`` with explicit warm starts
-is the open performance item of the environment.
+a world's solver warm start is not kept from one call to the next (it can be
+passed in, but not read back). ``python benchmarks/sim_speed.py`` puts
+rollout 10-40 % ahead of this pool on 256 identical standing worlds, where a
+neighbour's warm start is a good one; on 256 perturbed standing worlds with
+the kinematics pass included, a development comparison (three runs: pool
+10.4k / 9.9k / 12.2k, rollout with cold warm starts 11.2k / 11.6k / 12.1k
+physics steps/s) found no difference beyond the machine's noise.
 """
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
@@ -72,7 +75,6 @@ class CpuBackend:
             self._qpos, self._qvel, self._link_pos, self._link_quat, self._site_pos, self._sens)))
         self.threads = max(1, min(int(threads), n))
         self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="weave-mj") if self.threads > 1 else None
-        self._chunks = [(k * n // self.threads, (k + 1) * n // self.threads) for k in range(self.threads)]
         for i in range(n):
             mujoco.mj_resetData(self.models[i], self.datas[i])
             mujoco.mj_forward(self.models[i], self.datas[i])
@@ -97,27 +99,39 @@ class CpuBackend:
             self._read(i)
 
     # ---- Backend protocol ----------------------------------------------------------
+    def _parallel(self, work: Callable[[int, int], None], count: int) -> None:
+        """``work(lo, hi)`` over ``range(count)`` split into one contiguous chunk per pool thread."""
+        if self._pool is None or count < 2:
+            work(0, count)
+            return
+        k = min(self.threads, count)
+        bounds = [(j * count // k, (j + 1) * count // k) for j in range(k)]
+        for f in [self._pool.submit(work, lo, hi) for lo, hi in bounds]:
+            f.result()
+
     def step(self, ctrl: Tensor) -> None:
         self._ctrl[:] = ctrl.detach().to(torch.float64).cpu().numpy()
-        if self._pool is None:
-            self._step_range(0, self.num_worlds)
-        else:
-            for f in [self._pool.submit(self._step_range, lo, hi) for lo, hi in self._chunks]:
-                f.result()
+        self._parallel(self._step_range, self.num_worlds)
 
     def reset(self, ids: Tensor, qpos: Tensor, qvel: Tensor, ctrl: Tensor) -> None:
         q = qpos.detach().to(torch.float64).cpu().numpy()
         v = qvel.detach().to(torch.float64).cpu().numpy()
         c = ctrl.detach().to(torch.float64).cpu().numpy()
-        for k, i in enumerate(ids.tolist()):
-            m, d = self.models[i], self.datas[i]
-            mujoco.mj_resetData(m, d)
-            d.qpos[:] = q[k]
-            d.qvel[:] = v[k]
-            d.ctrl[:] = c[k]
-            self._ctrl[i] = c[k]
-            mujoco.mj_forward(m, d)
-            self._read(i)
+        worlds = ids.tolist()
+
+        def work(lo: int, hi: int) -> None:
+            for k in range(lo, hi):
+                i = worlds[k]
+                m, d = self.models[i], self.datas[i]
+                mujoco.mj_resetData(m, d)
+                d.qpos[:] = q[k]
+                d.qvel[:] = v[k]
+                d.ctrl[:] = c[k]
+                self._ctrl[i] = c[k]
+                mujoco.mj_forward(m, d)
+                self._read(i)
+
+        self._parallel(work, len(worlds))
 
     def state(self) -> PhysicsState:
         return self._state

@@ -47,15 +47,17 @@ class SurfaceGrids:
             shape.append(torch.tensor(g.values.shape, dtype=torch.long))
             offset.append(offset[-1] + g.values.size)
         self.spacing = float(spacing)
-        self.values = torch.cat(vals).float()
-        self.normals = torch.cat(nrms).float()
+        #: ``(M, 4)``: signed distance then outward normal at every grid point of every object
+        self.table = torch.cat([torch.cat(vals)[:, None], torch.cat(nrms)], dim=1).float().contiguous()
         self.origin = torch.stack(origin)
         self.shape = torch.stack(shape)
         self.offset = torch.tensor(offset[:-1], dtype=torch.long)
+        #: the 8 cell corners (dx, dy, dz) in {0, 1}, dz fastest
+        self._corners = torch.tensor([[dx, dy, dz] for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
 
     def to(self, device: torch.device | str) -> SurfaceGrids:
         """Move the grids to ``device`` (in place); returns self."""
-        for k in ("values", "normals", "origin", "shape", "offset"):
+        for k in ("table", "origin", "shape", "offset", "_corners"):
             setattr(self, k, getattr(self, k).to(device))
         return self
 
@@ -71,20 +73,14 @@ class SurfaceGrids:
         uc = torch.minimum(torch.clamp(u, min=0.0), (shp - 1).float())
         i0 = torch.minimum(uc.floor().long(), shp - 2)
         t = uc - i0.float()
-        sy, sz = shp[..., 1] * shp[..., 2], shp[..., 2]
-        sdf = torch.zeros(n, k, device=p.device)
-        nrm = torch.zeros(n, k, 3, device=p.device)
-        for dx in (0, 1):
-            wx = t[..., 0] if dx else 1.0 - t[..., 0]
-            for dy in (0, 1):
-                wy = t[..., 1] if dy else 1.0 - t[..., 1]
-                for dz in (0, 1):
-                    wz = t[..., 2] if dz else 1.0 - t[..., 2]
-                    w = wx * wy * wz
-                    flat = off + (i0[..., 0] + dx) * sy + (i0[..., 1] + dy) * sz + (i0[..., 2] + dz)
-                    fl = flat.reshape(-1)
-                    sdf = sdf + w * self.values.index_select(0, fl).view(n, k)
-                    nrm = nrm + w[..., None] * self.normals.index_select(0, fl).view(n, k, 3)
+        # trilinear interpolation: the 8 corners of each query's cell in one gather
+        stride = torch.stack([shp[..., 1] * shp[..., 2], shp[..., 2], torch.ones_like(shp[..., 2])], dim=-1)  # (N, 1, 3)
+        corner_off = (self._corners * stride.unsqueeze(-2)).sum(-1)  # (N, 1, 8)
+        flat = (off + (i0 * stride).sum(-1)).unsqueeze(-1) + corner_off  # (N, K, 8)
+        tw = torch.stack([1.0 - t, t], dim=-1)  # (N, K, 3, 2): weights of the low/high corner per axis
+        w = (tw[..., 0, :, None, None] * tw[..., 1, None, :, None] * tw[..., 2, None, None, :]).flatten(-3)  # (N, K, 8)
+        val = (w.unsqueeze(-1) * self.table.index_select(0, flat.reshape(-1)).view(n, k, 8, 4)).sum(-2)
+        sdf, nrm = val[..., 0], val[..., 1:]
         nrm = nrm / torch.linalg.vector_norm(nrm, dim=-1, keepdim=True).clamp_min(1e-9)
         q = o + uc * self.spacing
         closest = q - sdf[..., None] * nrm

@@ -9,6 +9,8 @@ two are tested against each other.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import torch
 from torch import Tensor
 
@@ -25,6 +27,38 @@ __all__ = [
     "projected_gravity",
     "to_local",
 ]
+
+
+_CONJ_SIGN = (1, -1, -1, -1)
+
+
+def _quadratic_forms() -> list[list[float]]:
+    """``(16, 9)``: the rotation matrix (row-major) as quadratic forms of ``q = (w, x, y, z)``,
+    ``R_flat = (q qᵀ)_flat @ C`` (the homogeneous form, exact for unit quaternions)."""
+    w, x, y, z = range(4)
+    terms = {  # entry -> [(coefficient, i, j)] over q_i q_j
+        0: [(1, w, w), (1, x, x), (-1, y, y), (-1, z, z)], 1: [(2, x, y), (-2, w, z)], 2: [(2, x, z), (2, w, y)],
+        3: [(2, x, y), (2, w, z)], 4: [(1, w, w), (-1, x, x), (1, y, y), (-1, z, z)], 5: [(2, y, z), (-2, w, x)],
+        6: [(2, x, z), (-2, w, y)], 7: [(2, y, z), (2, w, x)], 8: [(1, w, w), (-1, x, x), (-1, y, y), (1, z, z)],
+    }
+    c = [[0.0] * 9 for _ in range(16)]
+    for entry, parts in terms.items():
+        for coef, i, j in parts:
+            if i == j:
+                c[4 * i + j][entry] += coef
+            else:  # split symmetric cross terms over q_i q_j and q_j q_i
+                c[4 * i + j][entry] += coef / 2
+                c[4 * j + i][entry] += coef / 2
+    return c
+
+
+_CONSTS = {"conj_sign": _CONJ_SIGN, "rot_forms": _quadratic_forms()}
+
+
+@lru_cache(maxsize=64)
+def _const(name: str, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """Constant tensors of this module, made once per dtype and device."""
+    return torch.tensor(_CONSTS[name], dtype=dtype, device=device)
 
 
 def quat_mul(a: Tensor, b: Tensor) -> Tensor:
@@ -44,7 +78,13 @@ def quat_mul(a: Tensor, b: Tensor) -> Tensor:
 
 def quat_conj(q: Tensor) -> Tensor:
     """Conjugate (the inverse of a unit quaternion)."""
-    return torch.cat((q[..., :1], -q[..., 1:]), dim=-1)
+    return q * _const("conj_sign", q.dtype, q.device)
+
+
+def quat_to_mat(q: Tensor) -> Tensor:
+    """Rotation matrices ``(..., 3, 3)``; columns are the frame's axes in the parent frame."""
+    outer = (q.unsqueeze(-1) * q.unsqueeze(-2)).flatten(-2)
+    return (outer @ _const("rot_forms", q.dtype, q.device)).unflatten(-1, (3, 3))
 
 
 def quat_rotate(q: Tensor, v: Tensor) -> Tensor:
@@ -57,19 +97,6 @@ def quat_rotate(q: Tensor, v: Tensor) -> Tensor:
 def quat_rotate_inv(q: Tensor, v: Tensor) -> Tensor:
     """Rotate ``v`` by the inverse of ``q`` (world vector into the frame ``q``)."""
     return quat_rotate(quat_conj(q), v)
-
-
-def quat_to_mat(q: Tensor) -> Tensor:
-    """Rotation matrices ``(..., 3, 3)``; columns are the frame's axes in the parent frame."""
-    w, x, y, z = q.unbind(-1)
-    return torch.stack(
-        (
-            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-        ),
-        dim=-1,
-    ).reshape(q.shape[:-1] + (3, 3))
 
 
 def mat_to_6d(m: Tensor) -> Tensor:
@@ -93,10 +120,8 @@ def quat_err_angle(a: Tensor, b: Tensor) -> Tensor:
 
 
 def projected_gravity(q: Tensor) -> Tensor:
-    """The unit gravity direction ``(0, 0, -1)`` in the frame ``q``, ``(..., 3)``."""
-    g = torch.zeros(q.shape[:-1] + (3,), dtype=q.dtype, device=q.device)
-    g[..., 2] = -1.0
-    return quat_rotate_inv(q, g)
+    """The unit gravity direction ``(0, 0, -1)`` in the frame ``q``, ``(..., 3)``: ``−R(q)ᵀ e_z``."""
+    return -quat_to_mat(q)[..., 2, :]
 
 
 def to_local(frame_pos: Tensor, frame_quat: Tensor, pos: Tensor, quat: Tensor | None = None) -> tuple[Tensor, Tensor | None]:

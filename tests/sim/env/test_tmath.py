@@ -38,3 +38,22 @@ def test_to_local_roundtrip():
     assert torch.allclose(back, p, atol=1e-12)
     err = tmath.quat_err_angle(tmath.quat_mul(fq[:, None].expand(5, 7, 4), lq), q)
     assert torch.allclose(err, torch.zeros_like(err), atol=1e-6)
+
+
+def test_broadcasting_and_gravity():
+    rng = np.random.default_rng(2)
+    a = torch.tensor(_rand_quat(6, rng)).reshape(6, 1, 4)
+    b = torch.tensor(_rand_quat(30, rng)).reshape(6, 5, 4)
+    v = torch.tensor(rng.normal(size=(6, 5, 3)))
+    ae = a.expand(6, 5, 4)
+    assert torch.allclose(tmath.quat_mul(a, b), tmath.quat_mul(ae, b), atol=1e-12)
+    assert torch.allclose(tmath.quat_rotate(a, v), tmath.quat_rotate(ae, v), atol=1e-12)
+    assert torch.allclose(tmath.quat_rotate_inv(a, tmath.quat_rotate(a, v)), v, atol=1e-12)
+    assert torch.allclose(tmath.quat_mul(tmath.quat_conj(b), b), torch.tensor([1.0, 0, 0, 0], dtype=b.dtype).expand(6, 5, 4),
+                          atol=1e-12)
+    g = np.broadcast_to([0.0, 0.0, -1.0], (30, 3))
+    expect = np_t.quat_rotate(np_t.quat_conj(b.reshape(30, 4).numpy()), g)
+    np.testing.assert_allclose(tmath.projected_gravity(b).reshape(30, 3).numpy(), expect, atol=1e-12)
+    m = tmath.quat_to_mat(b.float())
+    eye = torch.eye(3).expand(6, 5, 3, 3)
+    assert m.dtype == torch.float32 and torch.allclose(m @ m.transpose(-1, -2), eye, atol=1e-5)
