@@ -1,22 +1,29 @@
 """Simulation throughput of the G1 + two Inspire hands + largebox scene (CPU MuJoCo).
 
 Measures, for the scene ``sim.scene.build(object="largebox")`` (box on the
-table, robot at its home pose holding the home PD targets):
+table, robot standing under PD at its home targets):
 
 * single-thread ``mj_step`` physics steps per second;
 * ``mujoco.rollout`` physics steps per second for 64 and 256 worlds on
   ``--threads`` threads (persistent thread pool, one call per 50 Hz control
-  step of 4 physics steps, as an environment would call it);
+  step of 4 physics steps, as an environment would call it), and 256 worlds
+  on one thread;
 * the same worlds stepped the way the environment's CPU backend does it
   (``sim.env.cpu``): one ``MjData`` per world, ``mj_step(m, d, 4)`` per world
   on a persistent Python thread pool of ``--threads`` threads, each thread a
   contiguous chunk of worlds (MuJoCo releases the GIL inside ``mj_step``).
 
-The robot is reset to the home keyframe every second of simulated time so the
-numbers describe a standing robot, not one lying on the floor. Prints a table
-and, as the last line, one JSON object. Runs in well under a minute.
+Standing state: the home keyframe is not an equilibrium (feet and box settle
+for about 2 s, during which a step costs ~25 % more), so the robot is first
+simulated for ``--settle`` seconds from the keyframe and every measurement
+starts from that settled state (it stays standing: pelvis height constant to
+the millimetre over 10 s). Worlds are put back to it every 10 s of simulated
+time. One extra row measures the settling transient itself (single thread,
+reset to the keyframe every second), as earlier versions of this benchmark
+did. Prints a table and, as the last line, one JSON object. Runs in about a
+minute.
 
-    python benchmarks/sim_speed.py [--seconds 2.0] [--threads 2]
+    python benchmarks/sim_speed.py [--seconds 2.0] [--threads 2] [--settle 3.0]
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import argparse
 import json
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import numpy as np
@@ -37,43 +45,65 @@ from sim.physics import SUBSTEPS
 
 log = logging.getLogger("sim_speed")
 
+STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+RESET_EVERY_S = 10.0
 
-def single_thread(sc: scene.Scene, seconds: float) -> float:
-    """Physics steps per second of plain ``mj_step`` on one thread."""
+
+def settled_state(sc: scene.Scene, seconds: float) -> np.ndarray:
+    """Full physics state after ``seconds`` of standing from the home keyframe."""
+    m, d = sc.model, sc.make_data()
+    for _ in range(int(round(seconds / m.opt.timestep))):
+        mujoco.mj_step(m, d)
+    state = np.empty(mujoco.mj_stateSize(m, STATE))
+    mujoco.mj_getState(m, d, state, STATE)
+    return state
+
+
+def single_thread(sc: scene.Scene, seconds: float, state: np.ndarray | None) -> float:
+    """Physics steps per second of plain ``mj_step`` on one thread.
+
+    From ``state`` (reset to it every 10 s of simulated time), or with
+    ``state=None`` from the home keyframe, reset to it every second.
+    """
     m = sc.model
     d = sc.make_data()
     key = m.key("home").id
-    per_reset = int(round(1.0 / m.opt.timestep))
+    per_reset = int(round((1.0 if state is None else RESET_EVERY_S) / m.opt.timestep))
+
+    def reset() -> None:
+        if state is None:
+            mujoco.mj_resetDataKeyframe(m, d, key)
+        else:
+            mujoco.mj_setState(m, d, state, STATE)
+
+    reset()
     for _ in range(50):  # warm-up
         mujoco.mj_step(m, d)
     steps = 0
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        mujoco.mj_resetDataKeyframe(m, d, key)
-        for _ in range(per_reset):
-            mujoco.mj_step(m, d)
-        steps += per_reset
+        reset()
+        for _ in range(per_reset // 10):
+            for _ in range(10):
+                mujoco.mj_step(m, d)
+            steps += 10
+            if time.perf_counter() - t0 >= seconds:
+                break
     return steps / (time.perf_counter() - t0)
 
 
-def batched(sc: scene.Scene, nworld: int, nthread: int, seconds: float) -> float:
+def batched(sc: scene.Scene, nworld: int, nthread: int, seconds: float, state0: np.ndarray) -> float:
     """Physics steps per second (summed over worlds) of ``mujoco.rollout``, one call per control step."""
     m = sc.model
-    d0 = sc.make_data()
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state0 = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d0, state0, spec)
     datas = [mujoco.MjData(m) for _ in range(nthread)]
-    ctrl = np.tile(d0.ctrl, (nworld, SUBSTEPS, 1))
+    ctrl = np.tile(sc.make_data().ctrl, (nworld, SUBSTEPS, 1))
     state = np.tile(state0, (nworld, 1))
     out = np.empty((nworld, SUBSTEPS, state0.size))
     sens = np.empty((nworld, SUBSTEPS, m.nsensordata))
-    per_reset = int(round(1.0 / (m.opt.timestep * SUBSTEPS)))
+    per_reset = int(round(RESET_EVERY_S / (m.opt.timestep * SUBSTEPS)))
     kwargs = dict(control=ctrl, nstep=SUBSTEPS, state=out, sensordata=sens, persistent_pool=True)
     rollout.rollout(m, datas, state, **kwargs)  # warm-up, creates the pool
-    steps = 0
-    t0 = time.perf_counter()
-    calls = 0
+    steps, calls, t0 = 0, 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         if calls % per_reset == 0:
             state[:] = state0
@@ -86,27 +116,30 @@ def batched(sc: scene.Scene, nworld: int, nthread: int, seconds: float) -> float
     return rate
 
 
-def pooled(sc: scene.Scene, nworld: int, nthread: int, seconds: float) -> float:
+def pooled(sc: scene.Scene, nworld: int, nthread: int, seconds: float, state0: np.ndarray) -> float:
     """Physics steps per second of per-world ``MjData`` stepped on a thread pool (``sim.env.cpu``'s scheme)."""
-    from concurrent.futures import ThreadPoolExecutor
-
     m = sc.model
-    datas = [sc.make_data() for _ in range(nworld)]
-    key = m.key("home").id
+    datas = [mujoco.MjData(m) for _ in range(nworld)]
+    ctrl = sc.make_data().ctrl.copy()
     chunks = [(k * nworld // nthread, (k + 1) * nworld // nthread) for k in range(nthread)]
-    per_reset = int(round(1.0 / (m.opt.timestep * SUBSTEPS)))
+    per_reset = int(round(RESET_EVERY_S / (m.opt.timestep * SUBSTEPS)))
 
     def work(lo: int, hi: int) -> None:
         for d in datas[lo:hi]:
             mujoco.mj_step(m, d, SUBSTEPS)
 
+    def reset() -> None:
+        for d in datas:
+            mujoco.mj_setState(m, d, state0, STATE)
+            d.ctrl[:] = ctrl
+
     with ThreadPoolExecutor(nthread) as pool:
+        reset()
         list(pool.map(lambda c: work(*c), chunks))  # warm-up
         steps, calls, t0 = 0, 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
             if calls % per_reset == 0:
-                for d in datas:
-                    mujoco.mj_resetDataKeyframe(m, d, key)
+                reset()
             list(pool.map(lambda c: work(*c), chunks))
             steps += nworld * SUBSTEPS
             calls += 1
@@ -117,28 +150,29 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="wall time per measurement")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--settle", type=float, default=3.0, help="simulated seconds of standing before measuring")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
 
     sc = scene.build(object="largebox")
     m = sc.model
     log.info("scene: nq=%d nv=%d nu=%d ngeom=%d nsensordata=%d", m.nq, m.nv, m.nu, m.ngeom, m.nsensordata)
-    single = single_thread(sc, args.seconds)
-    r64 = batched(sc, 64, args.threads, args.seconds)
-    r256 = batched(sc, 256, args.threads, args.seconds)
-    p64 = pooled(sc, 64, args.threads, args.seconds)
-    p256 = pooled(sc, 256, args.threads, args.seconds)
-    r256_1 = batched(sc, 256, 1, args.seconds)
+    standing = settled_state(sc, args.settle)
+    single = single_thread(sc, args.seconds, standing)
+    transient = single_thread(sc, args.seconds, None)
+    r64 = batched(sc, 64, args.threads, args.seconds, standing)
+    r256 = batched(sc, 256, args.threads, args.seconds, standing)
+    r256_1 = batched(sc, 256, 1, args.seconds, standing)
+    p64 = pooled(sc, 64, args.threads, args.seconds, standing)
+    p256 = pooled(sc, 256, args.threads, args.seconds, standing)
 
     table = Table(title=f"G1 + 2 Inspire hands + largebox on a table (dt={m.opt.timestep}s, {SUBSTEPS} substeps)")
-    table.add_column("mode")
-    table.add_column("worlds", justify="right")
-    table.add_column("threads", justify="right")
-    table.add_column("physics steps/s", justify="right")
-    table.add_column("control steps/s", justify="right")
-    rows = (("mj_step", 1, 1, single), ("rollout", 64, args.threads, r64), ("rollout", 256, args.threads, r256),
-            ("rollout", 256, 1, r256_1), ("per-world pool", 64, args.threads, p64),
-            ("per-world pool", 256, args.threads, p256))
+    for c, j in (("mode", "left"), ("worlds", "right"), ("threads", "right"), ("physics steps/s", "right"),
+                 ("control steps/s", "right")):
+        table.add_column(c, justify=j)  # type: ignore[arg-type]
+    rows = (("mj_step, standing", 1, 1, single), ("mj_step, first 1 s after the keyframe", 1, 1, transient),
+            ("rollout", 64, args.threads, r64), ("rollout", 256, args.threads, r256), ("rollout", 256, 1, r256_1),
+            ("per-world pool", 64, args.threads, p64), ("per-world pool", 256, args.threads, p256))
     for mode, n, t, r in rows:
         table.add_row(mode, str(n), str(t), f"{r:,.0f}", f"{r / SUBSTEPS:,.0f}")
     Console().print(table)
@@ -149,6 +183,7 @@ def main() -> None:
         "rollout_256_1thread_steps_per_s": round(r256_1),
         "pool_64_steps_per_s": round(p64),
         "pool_256_steps_per_s": round(p256),
+        "single_settling_steps_per_s": round(transient),
         "nu": int(m.nu),
     }))
 
