@@ -18,8 +18,8 @@ Resets run on the same pool (``mj_forward`` per reset world).
 Why not ``mujoco.rollout``: its per-thread ``MjData`` moves between worlds, so
 a world's solver warm start is not kept from one call to the next (it can be
 passed in, but not read back). ``python benchmarks/sim_speed.py`` puts
-rollout 10-40 % ahead of this pool on 256 identical standing worlds, where a
-neighbour's warm start is a good one; on 256 perturbed standing worlds with
+rollout ~25 % ahead of this pool on 256 identical standing worlds, where a
+neighbour's warm start is a perfect one; on 256 perturbed standing worlds with
 the kinematics pass included, a development comparison (three runs: pool
 10.4k / 9.9k / 12.2k, rollout with cold warm starts 11.2k / 11.6k / 12.1k
 physics steps/s) found no difference beyond the machine's noise.

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sim import assets, scene
-from sim.physics import CollisionBit, GeomRole, collision_bits
+from sim.physics import CollisionBit, GeomRole, PhysicsConfig, apply_options, collision_bits
 from sim.robot import names
 from sim.robot.actuators import GainConfig, body_drives, joint_drive
 from sim.robot.inspire_hand import ACTUATED_RANGES, COUPLINGS, HandConfig, couple
@@ -36,9 +36,19 @@ def test_rates_and_solver(sc: scene.Scene) -> None:
     assert o.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert o.solver == mujoco.mjtSolver.mjSOL_NEWTON
     assert sc.physics.substeps == 4 and sc.physics.control_dt == pytest.approx(0.02)
+    assert o.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND  # PhysicsConfig.islands is off by default
     for i in range(sc.model.neq):
         if sc.model.eq_type[i] == mujoco.mjtEq.mjEQ_JOINT:
             assert sc.model.eq_solref[i, 0] >= 2 * o.timestep
+
+
+def test_island_option_toggles_the_flag() -> None:
+    spec = mujoco.MjSpec()
+    island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    apply_options(spec, PhysicsConfig(islands=True))
+    assert not spec.option.disableflags & island
+    apply_options(spec, PhysicsConfig())
+    assert spec.option.disableflags & island
 
 
 def test_joint_and_actuator_order(sc: scene.Scene) -> None:
