@@ -11,7 +11,7 @@ object share the batch as in training. Measures
   ``--tiny``), seconds per iteration.
 
 Prints a table and, as the last line, one JSON object ``{"backend", "worlds",
-"env_steps_per_s", "raw_steps_per_s", "seconds_per_iteration", "iterations",
+"env_steps_per_s", "raw_steps_per_s", "physics_share", "seconds_per_iteration", "iterations",
 "device"}``. ``benchmarks/gpu_check.sh`` wraps it with the sizes for a GPU
 machine (4096 worlds, 50 iterations) or, with ``--tiny``, for a CPU.
 """
@@ -52,7 +52,7 @@ def main() -> None:
     t0 = time.perf_counter()
     env = TrackingEnv(bank, EnvConfig(num_worlds=args.worlds, backend=args.backend))
     build_s = time.perf_counter() - t0
-    raw, steps = measure(env, args.seconds)
+    raw, steps, share = measure(env, args.seconds)
     size = dict(actor_hidden=32, critic_hidden=32, critic_blocks=1, latent=16, steps_per_env=8, epochs=1,
                 minibatches=2) if args.tiny else {}
     p = train.Params(worlds=args.worlds, backend=args.backend, iterations=args.iterations, checkpoint_every=0, **size)
@@ -65,12 +65,13 @@ def main() -> None:
     env.close()
     device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "cpu"
     t = Table(title=f"GPU check: {args.backend} backend, {args.worlds} worlds, {len(objs)} objects ({device})")
-    for c in ("env build s", "raw steps/s", "env steps/s", "s / iteration", "iterations"):
+    for c in ("env build s", "raw steps/s", "env steps/s", "physics share", "s / iteration", "iterations"):
         t.add_column(c, justify="right")
-    t.add_row(f"{build_s:.1f}", f"{raw:,.0f}", f"{steps:,.0f}", f"{per_it:.2f}", str(trainer.iteration))
+    t.add_row(f"{build_s:.1f}", f"{raw:,.0f}", f"{steps:,.0f}", f"{share:.2f}", f"{per_it:.2f}", str(trainer.iteration))
     Console().print(t)
     print(json.dumps({"backend": args.backend, "worlds": args.worlds, "env_steps_per_s": round(steps),
-                      "raw_steps_per_s": round(raw), "seconds_per_iteration": round(per_it, 3),
+                      "raw_steps_per_s": round(raw),
+                      "physics_share": round(share, 3), "seconds_per_iteration": round(per_it, 3),
                       "iterations": trainer.iteration, "device": device}))
 
 
