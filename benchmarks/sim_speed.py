@@ -10,8 +10,8 @@ table, robot standing under PD at its home targets):
   on one thread;
 * the same worlds stepped the way the environment's CPU backend does it
   (``sim.env.cpu``): one ``MjData`` per world, ``mj_step(m, d, 4)`` per world
-  on a persistent Python thread pool of ``--threads`` threads, each thread a
-  contiguous chunk of worlds (MuJoCo releases the GIL inside ``mj_step``).
+  on a persistent Python thread pool of ``--threads`` threads taking worlds
+  one at a time (MuJoCo releases the GIL inside ``mj_step``).
 * both schemes on 256 *perturbed* worlds (standing state with joint and
   pelvis-velocity noise, put back every second), each as an environment
   uses it: rollout from a zero warm start followed by ``mj_kinematics`` of
@@ -38,6 +38,7 @@ object. Runs in about two minutes.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import logging
 import time
@@ -166,14 +167,19 @@ def pooled(sc: scene.Scene, nthread: int, seconds: float, states: np.ndarray, re
     nworld = len(states)
     datas = [mujoco.MjData(m) for _ in range(nworld)]
     ctrl = sc.make_data().ctrl.copy()
-    chunks = [(k * nworld // nthread, (k + 1) * nworld // nthread) for k in range(nthread)]
     per_reset = int(round(reset_s / (m.opt.timestep * SUBSTEPS)))
 
-    def work(lo: int, hi: int) -> None:
-        for d in datas[lo:hi]:
-            mujoco.mj_step(m, d, SUBSTEPS)
-            if kinematics:
-                mujoco.mj_kinematics(m, d)
+    def step_all(pool: ThreadPoolExecutor) -> None:
+        counter = itertools.count()  # worlds handed out one at a time, as sim.env.cpu does
+
+        def run() -> None:
+            while (i := next(counter)) < nworld:
+                mujoco.mj_step(m, datas[i], SUBSTEPS)
+                if kinematics:
+                    mujoco.mj_kinematics(m, datas[i])
+
+        for f in [pool.submit(run) for _ in range(nthread)]:
+            f.result()
 
     def reset() -> None:
         for d, st in zip(datas, states):
@@ -183,12 +189,12 @@ def pooled(sc: scene.Scene, nthread: int, seconds: float, states: np.ndarray, re
 
     with ThreadPoolExecutor(nthread) as pool:
         reset()
-        list(pool.map(lambda c: work(*c), chunks))  # warm-up
+        step_all(pool)  # warm-up
         steps, calls, t0 = 0, 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
             if calls % per_reset == 0:
                 reset()
-            list(pool.map(lambda c: work(*c), chunks))
+            step_all(pool)
             steps += nworld * SUBSTEPS
             calls += 1
         return steps / (time.perf_counter() - t0)

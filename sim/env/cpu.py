@@ -7,27 +7,35 @@ thread count. Each world also has its own ``MjModel`` copy (lean models, ~0.6 MB
 each, :mod:`sim.env.model`) so friction, restitution, torso centre of mass and
 finger gains can differ per world, and worlds can hold different objects.
 
-Stepping: the worlds are split into ``threads`` contiguous chunks; each pool
-thread runs, per world, ``mj_step(m, d, substeps)`` (MuJoCo releases the GIL
-inside it), then ``mj_kinematics`` so link and site poses describe the
-end-of-step state, and copies the state rows into shared NumPy buffers that
-the environment reads as torch tensors without copying.
+Stepping: the pool threads take worlds one at a time from a shared counter
+(worlds differ in cost several-fold: a static split into one chunk per
+thread left one thread idle at the end of most steps, and cost the
+environment 10-25 % of its throughput in a development comparison); per world
+a thread runs ``mj_step(m, d, substeps)`` (MuJoCo releases the GIL inside
+it), then ``mj_kinematics`` so link and site poses describe the end-of-step
+state, and copies the state rows into shared NumPy buffers that the
+environment reads as torch tensors without copying.
 
 Resets run on the same pool (``mj_forward`` per reset world).
 
 Why not ``mujoco.rollout``: its per-thread ``MjData`` moves between worlds, so
 a world's solver warm start is not kept from one call to the next (it can be
-passed in, but not read back). ``python benchmarks/sim_speed.py`` puts
-rollout ~25 % ahead of this pool on 256 identical standing worlds, where a
-neighbour's warm start is a perfect one; on 256 perturbed standing worlds with
-the kinematics pass included, a development comparison (three runs: pool
-10.4k / 9.9k / 12.2k, rollout with cold warm starts 11.2k / 11.6k / 12.1k
-physics steps/s) found no difference beyond the machine's noise.
+passed in, but not read back). Starting every control step from a zero warm
+start leaves the 10 Newton iterations short on contact-rich steps: in the
+CPU/warp equivalence scenario (``tests/sim/env/test_warp_backend.py``) a
+rollout-stepped version of this backend differed from MJWarp by 4.9 N in a
+hand contact force, against 0.4 N with kept warm starts (a finite-difference
+warm start from the last two substeps was worse: 65 N). In speed the two were
+even once this pool hands out worlds dynamically (development comparison,
+``TrackingEnv.step`` at 256 worlds, four interleaved runs each: medians ~1.33k
+and ~1.38k control steps/s, run-to-run spread larger than the gap);
+``python benchmarks/sim_speed.py`` measures the bare schemes.
 """
 
 from __future__ import annotations
 
 import copy
+import itertools
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -100,13 +108,19 @@ class CpuBackend:
 
     # ---- Backend protocol ----------------------------------------------------------
     def _parallel(self, work: Callable[[int, int], None], count: int) -> None:
-        """``work(lo, hi)`` over ``range(count)`` split into one contiguous chunk per pool thread."""
+        """``work(i, i + 1)`` for every ``i`` in ``range(count)`` on the pool threads, handed out one
+        index at a time (worlds differ in cost: contact-rich ones take several times longer, so
+        fixed chunks per thread would leave one thread idle at the end of every step)."""
         if self._pool is None or count < 2:
             work(0, count)
             return
-        k = min(self.threads, count)
-        bounds = [(j * count // k, (j + 1) * count // k) for j in range(k)]
-        for f in [self._pool.submit(work, lo, hi) for lo, hi in bounds]:
+        counter = itertools.count()  # next() on it is atomic under the GIL
+
+        def run() -> None:
+            while (i := next(counter)) < count:
+                work(i, i + 1)
+
+        for f in [self._pool.submit(run) for _ in range(min(self.threads, count))]:
             f.result()
 
     def step(self, ctrl: Tensor) -> None:
