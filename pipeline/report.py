@@ -329,13 +329,17 @@ def section_stages(plan: Plan) -> str:
     return "".join(parts)
 
 
+def _figure(art: Artifact, name: str, alt: str) -> str:
+    """The artifact's PNG file ``name`` inline, or a notice that it has none."""
+    png = _read_file(art, name)
+    return _img(png, alt) if png else _notice(f"no {name} in {art}")
+
+
 def section_library(plan: Plan, cfg: ReportConfig) -> tuple[str, str]:
     art, state = find_artifact(plan, cfg.library_stage)
     if art is None:
         return _notice(state), state
-    parts = [_stale_note(state, art)]
-    png = _read_file(art, cfg.library_figure)
-    parts.append(_img(png, "reference library") if png else _notice(f"no {cfg.library_figure} in {art}"))
+    parts = [_stale_note(state, art), _figure(art, cfg.library_figure, "reference library")]
     if cfg.library_table in art.table_names():
         parts.append(_df_table(art.table(cfg.library_table)))
     return "".join(parts), "ok"
@@ -345,9 +349,7 @@ def section_training(plan: Plan, cfg: ReportConfig) -> tuple[str, str]:
     art, state = find_artifact(plan, cfg.train_stage)
     if art is None:
         return _notice(state), state
-    parts = [_stale_note(state, art)]
-    png = _read_file(art, cfg.curves_figure)
-    parts.append(_img(png, "training curves") if png else _notice(f"no {cfg.curves_figure} in {art}"))
+    parts = [_stale_note(state, art), _figure(art, cfg.curves_figure, "training curves")]
     if cfg.curves_table in art.table_names():
         df = art.table(cfg.curves_table)
         tail = df.tail(cfg.curves_rows)
