@@ -22,9 +22,9 @@ table, robot standing under PD at its home targets):
 Standing state: the home keyframe is not an equilibrium (feet and box settle
 for about 2 s, during which a step costs ~25 % more), so the robot is first
 simulated for ``--settle`` seconds from the keyframe and every measurement
-starts from that settled state (it stays standing: pelvis height constant to
-the millimetre over 10 s). Worlds are put back to it every 10 s of simulated
-time. One extra row measures the settling transient itself (single thread,
+starts from that settled state (it stays standing: in a development check
+the pelvis height read 0.762 m at 1, 5 and 10 s). Worlds are put back to it
+every 10 s of simulated time. One extra row measures the settling transient itself (single thread,
 reset to the keyframe every second), as earlier versions of this benchmark
 did. Each mode is measured ``--repeats`` times, round-robin over the modes;
 the table gives the median and the best, the JSON the medians (and the best

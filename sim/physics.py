@@ -156,7 +156,7 @@ class PhysicsConfig:
     noslip_iterations: int = 0
     # MuJoCo's constraint-island decomposition (on by default in 4.x). Off: the standing scene has
     # one big island (robot + feet) and the box's, and splitting costs more than it saves
-    # (``benchmarks/sim_speed.py``, same run: single thread +5-10 %, rollout 256 worlds +4-7 %).
+    # (development comparison, on vs off in the same run: the step 4-8 % faster without).
     islands: bool = False
     body: ContactParams = field(default_factory=lambda: ContactParams(condim=1, friction=(0.6, 0.005, 0.0001)))
     foot: ContactParams = field(default_factory=lambda: ContactParams(condim=3, friction=(0.6, 0.005, 0.0001), priority=1))
