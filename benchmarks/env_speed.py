@@ -21,7 +21,11 @@ Prints a table and, as its last line, one JSON object ``{"env_steps_per_s_64",
 "env_steps_per_s_256", "raw_steps_per_s", "ratio_to_raw", "physics_share"}``
 (raw, ratio and share at the largest world count, 256 by default).
 
-    python benchmarks/env_speed.py [--worlds 64 256] [--seconds 6] [--backend cpu|warp]
+    python benchmarks/env_speed.py [--worlds 64 256] [--seconds 6] [--backend cpu|warp] [--references FILE]
+
+``--references`` reads the references from a reference file
+(``sim.env.references.write_reference_file``; ``benchmarks/gpu_bundle.py``
+writes one for a GPU machine without the pipeline's artifacts) instead of the store.
 """
 
 from __future__ import annotations
@@ -30,12 +34,12 @@ import argparse
 import json
 import logging
 import time
+from pathlib import Path
 
 import torch
 from rich.console import Console
 from rich.table import Table
 
-from pipeline import store
 from sim.env.config import EnvConfig
 from sim.env.references import ReferenceBank
 from sim.env.tracking import TrackingEnv
@@ -102,9 +106,15 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=6.0)
     ap.add_argument("--backend", default="cpu", choices=["cpu", "warp"])
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--references", type=Path, default=None, help="reference file (default: the annotate artifacts)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
-    bank = ReferenceBank.from_artifacts(store.open_all("annotate"))
+    if args.references is not None:
+        bank = ReferenceBank.from_file(args.references)
+    else:
+        from pipeline import store  # the artifact store (not needed with --references)
+
+        bank = ReferenceBank.from_artifacts(store.open_all("annotate"))
     rows = {}
     for n in args.worlds:
         env = TrackingEnv(bank, EnvConfig(num_worlds=n, backend=args.backend, threads=args.threads))

@@ -1,19 +1,30 @@
 """GPU check: environment throughput and training iterations at scale, in one short run.
 
-Runs without pipeline artifacts: the references are constructed standing
-references, one per library object (``sim.env.standing``), so worlds of every
+Runs without pipeline artifacts. The references are a reference file
+(``--references``, e.g. the one ``benchmarks/gpu_bundle.py`` packs from the
+default DAG's ``annotate`` artifacts) or else constructed standing references,
+one per library object (``sim.env.standing``); either way worlds of every
 object share the batch as in training. Measures
 
 * environment control steps/s of ``TrackingEnv`` on ``--backend`` with
-  ``--worlds`` worlds (zero actions, resets included) and the raw backend
-  stepping the same worlds;
+  ``--worlds`` worlds (zero actions, resets included), the raw backend stepping
+  the same worlds, and the backend-step share of the env time
+  (``benchmarks/env_speed.py``'s ``measure``; issue target on one H100 with
+  the warp backend and 4096 worlds: >= 80k control steps/s);
 * ``--iterations`` PPO iterations (the paper's network sizes unless
   ``--tiny``), seconds per iteration.
 
+A device run is scarce, so a failure does not waste it: if the warp backend
+fails with CUDA graphs, the environment is rebuilt with graphs off and
+measured again (``cuda_graphs`` in the output says which ran), and a failing
+PPO part still leaves the environment figures. Errors are listed in the
+output.
+
 Prints a table and, as the last line, one JSON object ``{"backend", "worlds",
-"env_steps_per_s", "raw_steps_per_s", "physics_share", "seconds_per_iteration", "iterations",
-"device"}``. ``benchmarks/gpu_check.sh`` wraps it with the sizes for a GPU
-machine (4096 worlds, 50 iterations) or, with ``--tiny``, for a CPU.
+"references", "env_steps_per_s", "raw_steps_per_s", "physics_share",
+"seconds_per_iteration", "iterations", "device", "cuda_graphs", "errors"}``.
+``benchmarks/gpu_check.sh`` wraps it with the sizes for a GPU machine (4096
+worlds, 50 iterations) or, with ``--tiny``, for a CPU.
 """
 
 from __future__ import annotations
@@ -22,6 +33,8 @@ import argparse
 import json
 import logging
 import time
+import traceback
+from pathlib import Path
 
 import torch
 from rich.console import Console
@@ -36,6 +49,17 @@ from sim.env.standing import standing_reference
 from sim.env.tracking import TrackingEnv
 from stages import train
 
+log = logging.getLogger("gpu_check")
+
+
+def _bank(args: argparse.Namespace) -> tuple[ReferenceBank, str]:
+    if args.references is not None:
+        bank = ReferenceBank.from_file(args.references)
+        return bank, f"{args.references.name} ({bank.num_references} references)"
+    objs = objects.names()[: args.objects]
+    bank = ReferenceBank.from_arrays({f"stand_{o}": standing_reference(o, seconds=4.0) for o in objs})
+    return bank, f"standing ({len(objs)} objects)"
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -44,35 +68,68 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--seconds", type=float, default=10.0, help="wall time of each throughput measurement")
     ap.add_argument("--tiny", action="store_true", help="tiny networks and short rollouts (CPU smoke test)")
-    ap.add_argument("--objects", type=int, default=9, help="how many library objects share the batch")
+    ap.add_argument("--objects", type=int, default=9, help="standing references: how many library objects")
+    ap.add_argument("--references", type=Path, default=None, help="reference file instead of standing references")
+    ap.add_argument("--no-graphs", action="store_true", help="warp backend: launch eagerly, no CUDA graphs")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
-    objs = objects.names()[: args.objects]
-    bank = ReferenceBank.from_arrays({f"stand_{o}": standing_reference(o, seconds=4.0) for o in objs})
+    if args.backend == "warp":
+        import warp
+
+        warp.config.quiet = True  # no line per loaded kernel module: the device returns only the output's tail
+    bank, refs = _bank(args)
+    errors: list[str] = []
+    graphs = not args.no_graphs
+
+    def build() -> TrackingEnv:
+        return TrackingEnv(bank, EnvConfig(num_worlds=args.worlds, backend=args.backend, cuda_graphs=graphs))
+
     t0 = time.perf_counter()
-    env = TrackingEnv(bank, EnvConfig(num_worlds=args.worlds, backend=args.backend))
-    build_s = time.perf_counter() - t0
-    raw, steps, share = measure(env, args.seconds)
+    try:
+        env = build()
+        build_s = time.perf_counter() - t0
+        raw, steps, share = measure(env, args.seconds)
+    except Exception as e:  # noqa: BLE001 - the device run is scarce: report, retry without graphs
+        if args.backend != "warp" or not graphs:
+            raise
+        log.error("environment with CUDA graphs failed; rebuilding with graphs off\n%s", traceback.format_exc())
+        errors.append(f"with CUDA graphs: {type(e).__name__}: {e}")
+        graphs = False
+        t0 = time.perf_counter()
+        env = build()
+        build_s = time.perf_counter() - t0
+        raw, steps, share = measure(env, args.seconds)
     size = dict(actor_hidden=32, critic_hidden=32, critic_blocks=1, latent=16, steps_per_env=8, epochs=1,
                 minibatches=2) if args.tiny else {}
-    p = train.Params(worlds=args.worlds, backend=args.backend, iterations=args.iterations, checkpoint_every=0, **size)
-    cfg = train.trainer_config(p)
-    cfg.progress = False
-    trainer = Trainer(env, cfg, log_dir=None)
-    t0 = time.perf_counter()
-    trainer.train()
-    per_it = (time.perf_counter() - t0) / max(1, trainer.iteration)
+    per_it, iterations = None, 0
+    try:
+        p = train.Params(worlds=args.worlds, backend=args.backend, iterations=args.iterations, checkpoint_every=0,
+                         **size)
+        cfg = train.trainer_config(p)
+        cfg.progress = False
+        trainer = Trainer(env, cfg, log_dir=None)
+        t0 = time.perf_counter()
+        trainer.train()
+        iterations = trainer.iteration
+        per_it = (time.perf_counter() - t0) / max(1, iterations)
+    except Exception as e:  # noqa: BLE001 - keep the environment figures of this run
+        log.error("PPO part failed\n%s", traceback.format_exc())
+        errors.append(f"PPO: {type(e).__name__}: {e}")
+    graphs = bool(getattr(env.backend, "use_graph", False))  # what ran (never on a CPU device)
     env.close()
     device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "cpu"
-    t = Table(title=f"GPU check: {args.backend} backend, {args.worlds} worlds, {len(objs)} objects ({device})")
-    for c in ("env build s", "raw steps/s", "env steps/s", "physics share", "s / iteration", "iterations"):
+    t = Table(title=f"GPU check: {args.backend} backend, {args.worlds} worlds, {refs} ({device})")
+    for c in ("env build s", "raw steps/s", "env steps/s", "physics share", "s / iteration", "iterations",
+              "CUDA graphs"):
         t.add_column(c, justify="right")
-    t.add_row(f"{build_s:.1f}", f"{raw:,.0f}", f"{steps:,.0f}", f"{share:.2f}", f"{per_it:.2f}", str(trainer.iteration))
+    t.add_row(f"{build_s:.1f}", f"{raw:,.0f}", f"{steps:,.0f}", f"{share:.2f}",
+              "failed" if per_it is None else f"{per_it:.2f}", str(iterations), "on" if graphs else "off")
     Console().print(t)
-    print(json.dumps({"backend": args.backend, "worlds": args.worlds, "env_steps_per_s": round(steps),
-                      "raw_steps_per_s": round(raw),
-                      "physics_share": round(share, 3), "seconds_per_iteration": round(per_it, 3),
-                      "iterations": trainer.iteration, "device": device}))
+    print(json.dumps({"backend": args.backend, "worlds": args.worlds, "references": refs,
+                      "env_steps_per_s": round(steps), "raw_steps_per_s": round(raw),
+                      "physics_share": round(share, 3),
+                      "seconds_per_iteration": None if per_it is None else round(per_it, 3),
+                      "iterations": iterations, "device": device, "cuda_graphs": graphs, "errors": errors}))
 
 
 if __name__ == "__main__":

@@ -1,21 +1,39 @@
 #!/usr/bin/env bash
-# One prepared device check (issue 8): warp backend env throughput at 4096 worlds and 50 PPO
+# One prepared device check (issues 7, 8): warp backend env throughput at 4096 worlds and 50 PPO
 # iterations, printing steps/s and seconds per iteration; budgeted to finish within 8 minutes.
 #
-#   benchmarks/gpu_check.sh            # on a GPU machine (needs the project's .venv with mujoco-warp)
+#   benchmarks/gpu_check.sh            # a GPU machine with the project installed (.venv with mujoco-warp)
+#   benchmarks/gpu_check.sh --receive  # a lent device machine: keep the bundle part this call carried
+#   benchmarks/gpu_check.sh --bundle   # a lent device machine: unpack the carried bundle, then run
 #   benchmarks/gpu_check.sh --tiny     # the same script on a CPU with tiny sizes (what the test runs)
 #
-# Installs nothing: it uses the interpreter in .venv (or $PYTHON) as it is.
+# A lent device machine has a CUDA PyTorch but no mujoco/warp and no package index: pack the bundle
+# here first (benchmarks/gpu_bundle.py pack; it prints the calls), then make one call per part,
+# back to back, carrying .gpu/1, .gpu/2, ...: --receive in each but the last, --bundle in the last.
+# Installs nothing into the interpreter: it uses .venv (or $PYTHON), or the bundle via PYTHONPATH.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY="${PYTHON:-.venv/bin/python}"
-if [[ "${1:-}" == "--tiny" ]]; then
-  exec timeout 300 "$PY" benchmarks/gpu_check.py --backend cpu --worlds 4 --iterations 2 --seconds 1 --tiny --objects 2
-fi
+extra=()
+case "${1:-}" in
+  --tiny)
+    exec timeout 300 "$PY" benchmarks/gpu_check.py --backend cpu --worlds 4 --iterations 2 --seconds 1 --tiny --objects 2 ;;
+  --receive)
+    exec "${PYTHON:-python3}" benchmarks/gpu_bundle.py receive ;;
+  --bundle)
+    PY="${PYTHON:-python3}"
+    "$PY" benchmarks/gpu_bundle.py receive
+    root="$("$PY" benchmarks/gpu_bundle.py unpack)"
+    export PYTHONPATH="$PWD:$root/site${PYTHONPATH:+:$PYTHONPATH}"
+    if [[ -f "$root/references.npz" ]]; then extra=(--references "$root/references.npz"); fi
+    export PYTHONUNBUFFERED=1 ;;
+  "") ;;
+  *) echo "gpu_check.sh: unknown option $1 (--tiny | --receive | --bundle)" >&2; exit 2 ;;
+esac
 "$PY" - <<'PY'
 import importlib.util, sys
-missing = [m for m in ("mujoco_warp", "warp") if importlib.util.find_spec(m) is None]
+missing = [m for m in ("mujoco", "mujoco_warp", "warp") if importlib.util.find_spec(m) is None]
 if missing:
-    sys.exit(f"gpu_check: {missing} not installed in this interpreter (pip install -e '.[warp]')")
+    sys.exit(f"gpu_check: {missing} not importable by {sys.executable} (pip install -e '.[warp]', or --bundle)")
 PY
-exec timeout 480 "$PY" benchmarks/gpu_check.py --backend warp --worlds 4096 --iterations 50 --seconds 20
+exec timeout 480 "$PY" benchmarks/gpu_check.py --backend warp --worlds 4096 --iterations 50 --seconds 20 "${extra[@]}"

@@ -90,6 +90,8 @@ class EnvConfig:
     num_worlds: int = 64
     backend: Literal["cpu", "warp"] = "cpu"
     threads: int = 2
+    #: warp backend on a GPU: capture each physics pass as a CUDA graph (False: launch eagerly)
+    cuda_graphs: bool = True
     seed: int = 0
     future_frames: tuple[int, ...] = FUTURE_FRAMES
     soft_limit_factor: float = 0.9  # soft joint limits: this fraction of each range, centred

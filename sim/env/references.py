@@ -20,12 +20,18 @@ Per-frame fields (world frame z up, metres, radians, wxyz, float32):
 ``hand_expected (F, 2)`` expected hand contact (label == 1)
 ``contact_label (F, 16)`` per tracked link label (int8)
 =====================  ===========================================================
+
+References also travel without the artifact store as one ``.npz`` file
+(:func:`write_reference_file`, :meth:`ReferenceBank.from_file`): a GPU machine
+that has the simulator but not the pipeline's stores can build the bank from it.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,7 +40,7 @@ from torch import Tensor
 
 from sim.robot import names
 
-__all__ = ["ReferenceBank", "REQUIRED_ARRAYS", "ReferenceError"]
+__all__ = ["ReferenceBank", "REQUIRED_ARRAYS", "ReferenceError", "read_reference_file", "write_reference_file"]
 
 REQUIRED_ARRAYS = ("qpos", "qvel", "finger_qpos", "finger_qvel", "object_pose", "object_vel", "link_pos",
                    "link_quat", "site_pos", "contact_label", "hand_expected_contact")
@@ -176,3 +182,68 @@ class ReferenceBank:
     def from_artifacts(cls, arts: Mapping[str, Any]) -> ReferenceBank:
         """Build from ``{unit: Artifact}`` of the ``annotate`` stage."""
         return cls.from_arrays({u: ({k: a[k] for k in REQUIRED_ARRAYS if k in a}, a.attrs) for u, a in arts.items()})
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> ReferenceBank:
+        """Build from a reference file written by :func:`write_reference_file`."""
+        return cls.from_arrays(read_reference_file(path))
+
+
+_ATTRS = "__attrs__"
+
+
+def write_reference_file(path: str | Path, refs: Mapping[str, tuple[Mapping[str, Any], Mapping[str, Any]]]) -> Path:
+    """Write ``{unit: (arrays, attrs)}`` (as :meth:`ReferenceBank.from_arrays` takes them) to one ``.npz``.
+
+    Keeps the :data:`REQUIRED_ARRAYS` of each reference, float64 stored as
+    float32 (the precision the bank holds them in), and its attrs as JSON; no
+    pickled objects, so :func:`read_reference_file` loads it with pickling off.
+    """
+    out: dict[str, np.ndarray] = {}
+    for unit, (arr, attrs) in sorted(refs.items()):
+        if "/" in unit:
+            raise ReferenceError(f"reference {unit}: unit names may not contain '/'")
+        missing = [k for k in REQUIRED_ARRAYS if k not in arr]
+        if missing:
+            raise ReferenceError(f"reference {unit}: missing arrays {missing}")
+        for k in REQUIRED_ARRAYS:
+            v = np.asarray(arr[k])
+            out[f"{unit}/{k}"] = v.astype(np.float32) if v.dtype == np.float64 else v
+        try:
+            out[f"{unit}/{_ATTRS}"] = np.array(json.dumps(dict(attrs)))
+        except TypeError as e:
+            raise ReferenceError(f"reference {unit}: attrs are not JSON ({e})") from e
+    path = Path(path)
+    with path.open("wb") as f:  # np.savez would append ".npz" to a name without it
+        np.savez_compressed(f, **out)
+    return path
+
+
+def read_reference_file(path: str | Path) -> dict[str, tuple[dict[str, np.ndarray], dict[str, Any]]]:
+    """``{unit: (arrays, attrs)}`` from a file written by :func:`write_reference_file`.
+
+    Raises :class:`ReferenceError` naming the file when it is not such a file.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as e:
+        raise ReferenceError(f"{path}: not a reference file ({e})") from e
+    refs: dict[str, tuple[dict[str, np.ndarray], dict[str, Any]]] = {}
+    for key, v in data.items():
+        unit, _, name = key.rpartition("/")
+        if not unit:
+            raise ReferenceError(f"{path}: entry {key!r} is not '<unit>/<array>'")
+        arrays, attrs = refs.setdefault(unit, ({}, {}))
+        if name == _ATTRS:
+            attrs.update(json.loads(str(v)))
+        else:
+            arrays[name] = v
+    if not refs:
+        raise ReferenceError(f"{path}: holds no references")
+    for unit, (_, attrs) in refs.items():
+        if not attrs:
+            raise ReferenceError(f"{path}: reference {unit} has no attrs entry")
+    return refs
+

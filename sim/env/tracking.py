@@ -111,7 +111,9 @@ def assign_objects(bank: ReferenceBank, num_worlds: int) -> list[str]:
     return [o for o in sorted(objs) for _ in range(base[o])]
 
 
-def make_backend(kind: str, world_objects: Sequence[str], threads: int = 2) -> Backend:
+def make_backend(kind: str, world_objects: Sequence[str], threads: int = 2, cuda_graphs: bool = True) -> Backend:
+    """The physics backend ``kind`` for these worlds (``threads``: CPU pool size; ``cuda_graphs``:
+    whether the warp backend may capture CUDA graphs on a GPU)."""
     if kind == "cpu":
         from sim.env.cpu import CpuBackend
 
@@ -119,7 +121,7 @@ def make_backend(kind: str, world_objects: Sequence[str], threads: int = 2) -> B
     if kind == "warp":
         from sim.env.warp import WarpBackend  # optional extra: mujoco_warp
 
-        return WarpBackend(world_objects)
+        return WarpBackend(world_objects, graph=None if cuda_graphs else False)
     raise ValueError(f"unknown backend {kind!r} (cpu | warp)")
 
 
@@ -143,7 +145,9 @@ class TrackingEnv:
                 raise ValueError(f"object {o!r} of the references is not in the object library")
         self.world_objects = tuple(world_objects)
         self.num_envs = n = len(world_objects)
-        self.backend = backend if backend is not None else make_backend(cfg.backend, world_objects, cfg.threads)
+        if backend is None:
+            backend = make_backend(cfg.backend, world_objects, cfg.threads, cfg.cuda_graphs)
+        self.backend = backend
         self.index = self.backend.index  # type: ignore[attr-defined]
         self.dt = float(1.0 / bank.fps)
         self.gen = torch.Generator().manual_seed(int(cfg.seed))
