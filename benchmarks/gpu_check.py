@@ -12,17 +12,22 @@ object share the batch as in training. Measures
   (``benchmarks/env_speed.py``'s ``measure``; issue target on one H100 with
   the warp backend and 4096 worlds: >= 80k control steps/s);
 * ``--iterations`` PPO iterations (the paper's network sizes unless
-  ``--tiny``), seconds per iteration.
+  ``--tiny``), seconds per iteration (mean over the iterations after the
+  first, which also pays for one-time set-up, reported on its own) and its
+  collect / update split; with ``--budget-s`` the PPO part stops early so
+  that the whole run ends within the budget.
 
 A device run is scarce, so a failure does not waste it: if the warp backend
 fails with CUDA graphs, the environment is rebuilt with graphs off and
 measured again (``cuda_graphs`` in the output says which ran), and a failing
 PPO part still leaves the environment figures. Errors are listed in the
-output.
+output, and the environment figures are printed as a JSON line as soon as
+they are measured, so a run stopped by a time limit still reports them.
 
 Prints a table and, as the last line, one JSON object ``{"backend", "worlds",
 "references", "env_steps_per_s", "raw_steps_per_s", "physics_share",
-"seconds_per_iteration", "iterations", "device", "cuda_graphs", "errors"}``.
+"seconds_per_iteration", "first_iteration_s", "collect_s", "update_s",
+"iterations", "device", "cuda_graphs", "errors"}``.
 ``benchmarks/gpu_check.sh`` wraps it with the sizes for a GPU machine (4096
 worlds, 50 iterations) or, with ``--tiny``, for a CPU.
 """
@@ -32,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import statistics
 import time
 import traceback
 from pathlib import Path
@@ -61,6 +67,19 @@ def _bank(args: argparse.Namespace) -> tuple[ReferenceBank, str]:
     return bank, f"standing ({len(objs)} objects)"
 
 
+def _ppo_figures(curves: list[dict[str, float]]) -> dict[str, float | int | None]:
+    """Seconds per iteration (mean after the first; collect and update parts) and the first's, from the curves."""
+    later = curves[1:] or curves
+
+    def mean(f) -> float | None:
+        return round(statistics.fmean(f(r) for r in later), 3) if later else None
+
+    return {"seconds_per_iteration": mean(lambda r: r["collect_s"] + r["update_s"]),
+            "first_iteration_s": round(curves[0]["collect_s"] + curves[0]["update_s"], 3) if curves else None,
+            "collect_s": mean(lambda r: r["collect_s"]), "update_s": mean(lambda r: r["update_s"]),
+            "iterations": len(curves)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--backend", default="warp", choices=["cpu", "warp"])
@@ -71,7 +90,9 @@ def main() -> None:
     ap.add_argument("--objects", type=int, default=9, help="standing references: how many library objects")
     ap.add_argument("--references", type=Path, default=None, help="reference file instead of standing references")
     ap.add_argument("--no-graphs", action="store_true", help="warp backend: launch eagerly, no CUDA graphs")
+    ap.add_argument("--budget-s", type=float, default=None, help="end the PPO part so the run takes at most this")
     args = ap.parse_args()
+    started = time.perf_counter()
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
     if args.backend == "warp":
         import warp
@@ -99,37 +120,42 @@ def main() -> None:
         env = build()
         build_s = time.perf_counter() - t0
         raw, steps, share = measure(env, args.seconds)
+    device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "cpu"
+    env_figures = {"backend": args.backend, "worlds": args.worlds, "references": refs,
+                   "env_steps_per_s": round(steps), "raw_steps_per_s": round(raw), "physics_share": round(share, 3),
+                   "device": device, "cuda_graphs": bool(getattr(env.backend, "use_graph", False))}
+    print(json.dumps({"part": "environment", **env_figures}), flush=True)
     size = dict(actor_hidden=32, critic_hidden=32, critic_blocks=1, latent=16, steps_per_env=8, epochs=1,
                 minibatches=2) if args.tiny else {}
-    per_it, iterations = None, 0
+    curves: list[dict[str, float]] = []
     try:
         p = train.Params(worlds=args.worlds, backend=args.backend, iterations=args.iterations, checkpoint_every=0,
                          **size)
         cfg = train.trainer_config(p)
         cfg.progress = False
+        if args.budget_s is not None:
+            cfg.time_budget_s = max(1.0, args.budget_s - (time.perf_counter() - started) - 30.0)
         trainer = Trainer(env, cfg, log_dir=None)
-        t0 = time.perf_counter()
-        trainer.train()
-        iterations = trainer.iteration
-        per_it = (time.perf_counter() - t0) / max(1, iterations)
+        curves = trainer.train()
     except Exception as e:  # noqa: BLE001 - keep the environment figures of this run
         log.error("PPO part failed\n%s", traceback.format_exc())
         errors.append(f"PPO: {type(e).__name__}: {e}")
-    graphs = bool(getattr(env.backend, "use_graph", False))  # what ran (never on a CPU device)
     env.close()
-    device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "cpu"
+    graphs = env_figures["cuda_graphs"]  # what ran (never on a CPU device)
+    ppo = _ppo_figures(curves)
     t = Table(title=f"GPU check: {args.backend} backend, {args.worlds} worlds, {refs} ({device})")
-    for c in ("env build s", "raw steps/s", "env steps/s", "physics share", "s / iteration", "iterations",
-              "CUDA graphs"):
-        t.add_column(c, justify="right")
-    t.add_row(f"{build_s:.1f}", f"{raw:,.0f}", f"{steps:,.0f}", f"{share:.2f}",
-              "failed" if per_it is None else f"{per_it:.2f}", str(iterations), "on" if graphs else "off")
+    t.add_column("figure")
+    t.add_column("value", justify="right")
+    num = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
+    for name, value in (("environment build, s", f"{build_s:.1f}"), ("raw physics, control steps/s", f"{raw:,.0f}"),
+                        ("environment, control steps/s", f"{steps:,.0f}"), ("physics share of env time", f"{share:.2f}"),
+                        ("CUDA graphs", "on" if graphs else "off"), ("PPO iterations", str(ppo["iterations"])),
+                        ("s / iteration (after the first)", num(ppo["seconds_per_iteration"], ".2f")),
+                        ("  collect, s", num(ppo["collect_s"], ".2f")), ("  update, s", num(ppo["update_s"], ".2f")),
+                        ("first iteration, s", num(ppo["first_iteration_s"], ".2f"))):
+        t.add_row(name, value)
     Console().print(t)
-    print(json.dumps({"backend": args.backend, "worlds": args.worlds, "references": refs,
-                      "env_steps_per_s": round(steps), "raw_steps_per_s": round(raw),
-                      "physics_share": round(share, 3),
-                      "seconds_per_iteration": None if per_it is None else round(per_it, 3),
-                      "iterations": iterations, "device": device, "cuda_graphs": graphs, "errors": errors}))
+    print(json.dumps({**env_figures, **ppo, "errors": errors}))
 
 
 if __name__ == "__main__":

@@ -36,4 +36,5 @@ missing = [m for m in ("mujoco", "mujoco_warp", "warp") if importlib.util.find_s
 if missing:
     sys.exit(f"gpu_check: {missing} not importable by {sys.executable} (pip install -e '.[warp]', or --bundle)")
 PY
-exec timeout 480 "$PY" benchmarks/gpu_check.py --backend warp --worlds 4096 --iterations 50 --seconds 20 "${extra[@]}"
+exec timeout 480 "$PY" benchmarks/gpu_check.py --backend warp --worlds 4096 --iterations 50 --seconds 20 \
+  --budget-s 450 "${extra[@]}"
