@@ -97,7 +97,7 @@ def main() -> None:
     if args.backend == "warp":
         import warp
 
-        warp.config.quiet = True  # no line per loaded kernel module: the device returns only the output's tail
+        warp.config.log_level = warp.LOG_WARNING  # no line per kernel module: the device returns the output's tail
     bank, refs = _bank(args)
     errors: list[str] = []
     graphs = not args.no_graphs

@@ -64,7 +64,7 @@ from sim.env.tracking import TrackingEnv, assign_objects  # noqa: E402
 from sim.env.warp import BATCHED_FIELDS, WarpBackend, WarpOverflowError  # noqa: E402
 from sim.robot import names  # noqa: E402
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no line per loaded kernel module
 
 OBJS = ("largebox", "smallbox", "largebox", "smallbox")
 STEPS = 20
