@@ -6,6 +6,9 @@ default DAG's ``annotate`` artifacts) or else constructed standing references,
 one per library object (``sim.env.standing``); either way worlds of every
 object share the batch as in training. Measures
 
+* the environment's build time and the time of its first control step
+  (Warp compiles and loads every kernel module there; on a GPU the first
+  run of a machine compiles them with NVRTC);
 * environment control steps/s of ``TrackingEnv`` on ``--backend`` with
   ``--worlds`` worlds (zero actions, resets included), the raw backend stepping
   the same worlds, and the backend-step share of the env time
@@ -26,7 +29,7 @@ they are measured, so a run stopped by a time limit still reports them.
 
 Prints a table and, as the last line, one JSON object ``{"backend", "worlds",
 "references", "env_steps_per_s", "raw_steps_per_s", "physics_share",
-"seconds_per_iteration", "first_iteration_s", "collect_s", "update_s",
+"build_s", "first_step_s", "seconds_per_iteration", "first_iteration_s", "collect_s", "update_s",
 "iterations", "device", "cuda_graphs", "errors"}``.
 ``benchmarks/gpu_check.sh`` wraps it with the sizes for a GPU machine (4096
 worlds, 50 iterations) or, with ``--tiny``, for a CPU.
@@ -102,13 +105,19 @@ def main() -> None:
     errors: list[str] = []
     graphs = not args.no_graphs
 
-    def build() -> TrackingEnv:
-        return TrackingEnv(bank, EnvConfig(num_worlds=args.worlds, backend=args.backend, cuda_graphs=graphs))
+    def build() -> tuple[TrackingEnv, float, float]:
+        """The environment, its build time and the time of its first control step (kernel compilation
+        and loading; on a GPU also the eager pass before the graphs are captured), s."""
+        t0 = time.perf_counter()
+        e = TrackingEnv(bank, EnvConfig(num_worlds=args.worlds, backend=args.backend, cuda_graphs=graphs))
+        t1 = time.perf_counter()
+        e.step(torch.zeros(e.num_envs, e.num_actions))
+        if e.device.type == "cuda":
+            torch.cuda.synchronize(e.device)
+        return e, t1 - t0, time.perf_counter() - t1
 
-    t0 = time.perf_counter()
     try:
-        env = build()
-        build_s = time.perf_counter() - t0
+        env, build_s, first_s = build()
         raw, steps, share = measure(env, args.seconds)
     except Exception as e:  # noqa: BLE001 - the device run is scarce: report, retry without graphs
         if args.backend != "warp" or not graphs:
@@ -116,13 +125,12 @@ def main() -> None:
         log.error("environment with CUDA graphs failed; rebuilding with graphs off\n%s", traceback.format_exc())
         errors.append(f"with CUDA graphs: {type(e).__name__}: {e}")
         graphs = False
-        t0 = time.perf_counter()
-        env = build()
-        build_s = time.perf_counter() - t0
+        env, build_s, first_s = build()
         raw, steps, share = measure(env, args.seconds)
     device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "cpu"
     env_figures = {"backend": args.backend, "worlds": args.worlds, "references": refs,
                    "env_steps_per_s": round(steps), "raw_steps_per_s": round(raw), "physics_share": round(share, 3),
+                   "build_s": round(build_s, 1), "first_step_s": round(first_s, 1),
                    "device": device, "cuda_graphs": bool(getattr(env.backend, "use_graph", False))}
     print(json.dumps({"part": "environment", **env_figures}), flush=True)
     size = dict(actor_hidden=32, critic_hidden=32, critic_blocks=1, latent=16, steps_per_env=8, epochs=1,
@@ -147,7 +155,8 @@ def main() -> None:
     t.add_column("figure")
     t.add_column("value", justify="right")
     num = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
-    for name, value in (("environment build, s", f"{build_s:.1f}"), ("raw physics, control steps/s", f"{raw:,.0f}"),
+    for name, value in (("environment build, s", f"{build_s:.1f}"), ("first step (kernel compile), s", f"{first_s:.1f}"),
+                        ("raw physics, control steps/s", f"{raw:,.0f}"),
                         ("environment, control steps/s", f"{steps:,.0f}"), ("physics share of env time", f"{share:.2f}"),
                         ("CUDA graphs", "on" if graphs else "off"), ("PPO iterations", str(ppo["iterations"])),
                         ("s / iteration (after the first)", num(ppo["seconds_per_iteration"], ".2f")),
