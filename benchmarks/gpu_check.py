@@ -38,6 +38,7 @@ worlds, 50 iterations) or, with ``--tiny``, for a CPU.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import statistics
@@ -116,6 +117,7 @@ def main() -> None:
             torch.cuda.synchronize(e.device)
         return e, t1 - t0, time.perf_counter() - t1
 
+    env: TrackingEnv | None = None
     try:
         env, build_s, first_s = build()
         raw, steps, share = measure(env, args.seconds)
@@ -125,6 +127,10 @@ def main() -> None:
         log.error("environment with CUDA graphs failed; rebuilding with graphs off\n%s", traceback.format_exc())
         errors.append(f"with CUDA graphs: {type(e).__name__}: {e}")
         graphs = False
+        if env is not None:
+            env.close()
+        env = None
+        gc.collect()  # the failed worlds' device buffers go before the new ones are allocated
         env, build_s, first_s = build()
         raw, steps, share = measure(env, args.seconds)
     device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "cpu"
