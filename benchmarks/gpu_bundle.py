@@ -119,14 +119,13 @@ def receive(src: Path = BUNDLE_DIR, dest: Path = DEVICE_DIR) -> tuple[list[str],
         shutil.rmtree(dest / "parts", ignore_errors=True)
     (dest / "parts").mkdir(exist_ok=True)
     m = manifests[0]
-    for p in found:
-        for part in m["parts"]:
-            f = p.parent / part["file"]
-            if part["folder"] != p.parent.name or not f.exists():
-                continue
-            if f.stat().st_size != part["bytes"] or _sha256(f) != part["sha256"]:
-                raise BundleError(f"{f}: size or sha256 differs from the manifest (transfer damaged?)")
-            shutil.copyfile(f, dest / "parts" / part["file"])
+    for part in m["parts"]:
+        f = src / part["folder"] / part["file"]
+        if not f.exists():
+            continue
+        if f.stat().st_size != part["bytes"] or _sha256(f) != part["sha256"]:
+            raise BundleError(f"{f}: size or sha256 differs from the manifest (transfer damaged?)")
+        shutil.copyfile(f, dest / "parts" / part["file"])
     held.write_text(json.dumps(m, indent=1))
     have = [q["folder"] for q in m["parts"] if (dest / "parts" / q["file"]).exists()]
     return have, [q["folder"] for q in m["parts"] if q["folder"] not in have]
@@ -271,21 +270,25 @@ def _travelling_bytes() -> int:
 
 
 def _write_archive(stage: Path, archive: Path) -> None:
+    """``stage``'s entries as one xz-compressed tar (the xz tool's threads if it is there, else lzma)."""
+
+    def write_tar(stream) -> None:
+        with tarfile.open(fileobj=stream, mode="w|") as tar:
+            for p in sorted(stage.iterdir()):
+                tar.add(p, arcname=p.name)
+
     xz = shutil.which("xz")
     with archive.open("wb") as out:
-        if xz:  # multi-threaded; the same .xz format the device's Python reads
-            proc = subprocess.Popen([xz, "-9", "-T0", "-c"], stdin=subprocess.PIPE, stdout=out)
-            assert proc.stdin is not None
-            with tarfile.open(fileobj=proc.stdin, mode="w|") as tar:
-                for p in sorted(stage.iterdir()):
-                    tar.add(p, arcname=p.name)
-            proc.stdin.close()
-            if proc.wait() != 0:
-                raise BundleError("xz failed")
-        else:
-            with lzma.open(out, "wb", preset=9) as z, tarfile.open(fileobj=z, mode="w|") as tar:
-                for p in sorted(stage.iterdir()):
-                    tar.add(p, arcname=p.name)
+        if xz is None:
+            with lzma.open(out, "wb", preset=9) as z:
+                write_tar(z)
+            return
+        proc = subprocess.Popen([xz, "-9", "-T0", "-c"], stdin=subprocess.PIPE, stdout=out)
+        assert proc.stdin is not None
+        write_tar(proc.stdin)
+        proc.stdin.close()
+        if proc.wait() != 0:
+            raise BundleError("xz failed")
 
 
 def split_archive(archive: Path, out: Path, part_bytes: int, meta: dict) -> dict:

@@ -246,4 +246,3 @@ def read_reference_file(path: str | Path) -> dict[str, tuple[dict[str, np.ndarra
         if not attrs:
             raise ReferenceError(f"{path}: reference {unit} has no attrs entry")
     return refs
-
