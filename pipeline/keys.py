@@ -1,4 +1,4 @@
-"""Content keys: sha256 over canonical JSON (DESIGN.md §3).
+"""Content keys: sha256 over canonical JSON (docs/architecture.md).
 
 ``key = sha256(canonical_json({stage, unit, code, params, inputs, extra}))``
 

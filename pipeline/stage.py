@@ -1,4 +1,4 @@
-"""The stage contract (DESIGN.md §3).
+"""The stage contract (docs/architecture.md).
 
 A stage is a module exposing::
 
