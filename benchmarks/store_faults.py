@@ -12,7 +12,7 @@ Three experiments, each on temporary stores (never ``./artifacts``):
   false failure is any unit reported ``failed``; each trial also checks that
   exactly one writer published, the artifact passes the full check and no
   build folder is left.
-* **kills** — ``weave run --until retarget --clips 'sub3*'`` on the project's
+* **kills** (:mod:`fault_kills`) — ``weave run --until retarget --clips 'sub3*'`` on the project's
   DAG (``--kill-dag real``; or the toy DAG of :mod:`pipeline.toy` with a slow
   source stage) is killed with SIGKILL, alternately at a uniformly random
   moment of a whole run and at a random moment after a unit started writing.
@@ -44,16 +44,15 @@ import multiprocessing as mp
 import os
 import random
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from fault_kills import kills
+from fault_tools import Tally, child_env, tracebacks, weave
 from rich.console import Console
 from rich.logging import RichHandler
 from rich.table import Table
@@ -65,41 +64,6 @@ from pipeline.maintenance import verify_store
 from pipeline.toy import write_dag
 
 log = logging.getLogger("store_faults")
-WEAVE = str(Path(sys.executable).with_name("weave"))
-TRACEBACK = "Traceback (most recent call last)"
-
-
-@dataclass
-class Tally:
-    """Counts of one experiment, for the table and the JSON line."""
-
-    counts: dict[str, int] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
-
-    def add(self, name: str, n: int = 1) -> None:
-        self.counts[name] = self.counts.get(name, 0) + n
-
-    def __getitem__(self, name: str) -> int:
-        return self.counts.get(name, 0)
-
-
-def _env(prefect_home: Path, **extra: str) -> dict[str, str]:
-    env = {**os.environ, "PREFECT_HOME": str(prefect_home), "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
-           "PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS": "180", "COLUMNS": "200"}
-    env.pop("PREFECT_API_URL", None)
-    env.pop("WEAVE_ARTIFACTS", None)
-    env.update(extra)
-    return env
-
-
-def _weave(args: list[str], env: dict[str, str], timeout: float = 900) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([WEAVE, *args], capture_output=True, text=True, env=env, timeout=timeout)
-
-
-def _tracebacks(*texts: str) -> int:
-    return sum(t.count(TRACEBACK) for t in texts)
-
-
 # --------------------------------------------------------------------------- races
 def _race_worker(inbox: Any, outbox: Any, go: Any) -> None:
     while True:
@@ -206,132 +170,6 @@ def memory_races(work: Path, trials: int, rng: random.Random) -> Tally:
     return t
 
 
-# --------------------------------------------------------------------------- kills
-def _children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                if int((d / "stat").read_text().rsplit(")", 1)[-1].split()[1]) == pid:
-                    out.append(int(d.name))
-            except (OSError, IndexError, ValueError):
-                continue
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
-
-
-def _servers_of(prefect_home: Path) -> list[int]:
-    """Live uvicorn processes started with this PREFECT_HOME (whoever their parent is)."""
-    needle = f"PREFECT_HOME={prefect_home}".encode()
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            if b"uvicorn" in (d / "cmdline").read_bytes() and needle in (d / "environ").read_bytes().split(b"\0"):
-                if _alive(int(d.name)):
-                    out.append(int(d.name))
-        except OSError:
-            continue
-    return out
-
-
-def _key_folders(root: Path, stages: list[str]) -> list[Path]:
-    return [p for s in stages for p in root.glob(f"{s}/*/*") if not p.name.startswith(".")]
-
-
-def kills(work: Path, n: int, rng: random.Random, which: str) -> tuple[Tally, str]:
-    t = Tally()
-    home = work / "prefect-kills"
-    if which == "real":
-        store = work / "kill-store"
-        env = _env(home, WEAVE_ARTIFACTS=str(store))
-        args = ["run", "--until", "retarget", "--clips", "sub3*"]
-        stages, first, last = ["load", "retarget"], "load", "retarget"
-        what = "weave run --until retarget --clips 'sub3*' (the project's dag.yaml, 1 clip: load + retarget)"
-    else:
-        dag = write_dag(work / "kill-toy", units=2, frames=20000, work_s=2.0)
-        store = dag.parent / "artifacts"
-        env = _env(home)
-        args = ["run", "--dag", str(dag)]
-        stages, first, last = ["source", "double", "total"], "source", "double"
-        what = "weave run on the toy DAG (2 units, 2 s per source unit)"
-
-    for attempt in ("warm-up", "timed"):  # the first run also creates Prefect's database
-        for p in _key_folders(store, stages):
-            shutil.rmtree(p)
-        t0 = time.perf_counter()
-        base = _weave(args, env)
-        full_s = time.perf_counter() - t0
-        t.add("tracebacks", _tracebacks(base.stdout, base.stderr))
-        if base.returncode != 0:
-            raise SystemExit(f"{attempt} run failed ({base.returncode}): {base.stderr[-2000:]}")
-    t.notes.append(f"an uninterrupted run took {full_s:.1f} s")
-    trial = -1
-    while t["kills"] < n and trial < 3 * n:
-        trial += 1
-        for p in store.glob(f"{last}/*/*"):
-            if not p.name.startswith("."):
-                shutil.rmtree(p)
-        if trial % 2 == 0:
-            for p in store.glob(f"{first}/*/*"):
-                if not p.name.startswith("."):
-                    shutil.rmtree(p)
-        before = set(store.glob("*/*/.tmp-*"))
-        err = tempfile.TemporaryFile(mode="w+")
-        proc = subprocess.Popen([WEAVE, *args], env=env, stdout=subprocess.DEVNULL, stderr=err)
-        started = time.perf_counter()
-        if trial % 2 == 0:
-            delay = rng.uniform(0.0, 0.95 * full_s)
-            while time.perf_counter() - started < delay and proc.poll() is None:
-                time.sleep(0.02)
-            t.add("kills_at_a_random_moment")
-        else:
-            deadline = started + 3 * full_s
-            while time.perf_counter() < deadline and proc.poll() is None and not set(store.glob("*/*/.tmp-*")) - before:
-                time.sleep(0.01)
-            time.sleep(rng.uniform(0.0, 2.0))
-            t.add("kills_after_a_write_began")
-        writing = bool(set(store.glob("*/*/.tmp-*")) - before)
-        spawned = _children(proc.pid)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL)
-            t.add("kills")
-            t.add("killed_while_writing", int(writing))
-            t.add("killed_with_a_server", int(bool(spawned)))
-        else:
-            t.add("finished_before_the_kill")
-        proc.wait()
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and (any(_alive(p) for p in spawned) or _servers_of(home)):
-            time.sleep(0.2)
-        t.add("processes_left", sum(_alive(p) for p in spawned) + len(_servers_of(home)))
-        for p in _key_folders(store, stages):
-            stage, unit, key = p.parts[-3], p.parts[-2], p.name
-            if ArtifactStore(str(store)).check(stage, unit, key, full=True).state != "ok":
-                t.add("complete_looking_partials")
-                t.notes.append(f"kill {trial}: {p} looks complete but is not")
-        err.seek(0)
-        t.add("tracebacks", _tracebacks(err.read()))
-        err.close()
-        log.info("kill %d/%d done (%s)", t["kills"], n, "while writing" if writing else "not writing")
-    t.add("build_folders_before_last_run", len(list(store.glob("*/*/.tmp-*"))))
-    final = _weave(args, env)
-    t.add("tracebacks", _tracebacks(final.stdout, final.stderr))
-    t.add("last_run_failed", int(final.returncode != 0))
-    t.add("build_folders_after_last_run", len(list(store.glob("*/*/.tmp-*"))))
-    v = _weave(["verify", *(["--dag", args[2]] if which == "toy" else [])], env)
-    t.add("tracebacks", _tracebacks(v.stdout, v.stderr))
-    t.add("verify_failed_after_last_run", int(v.returncode != 0))
-    return t, what
-
-
 # --------------------------------------------------------------------------- corruptions
 GARBAGE = [b'{"key": broken', b"{}", b"[]", b"", b"null", b'"manifest"', b"\xff\xfe\x00\x01",
            b'{"key": 1, "schema_version": 2, "files": {}}']
@@ -377,9 +215,9 @@ def corruptions(work: Path, n: int, rng: random.Random) -> Tally:
     home = work / "prefect-corrupt"
     os.environ["PREFECT_HOME"] = str(home)
     with TemporaryServer() as server:  # one server for every `weave run` of this experiment
-        env = {**_env(home), "PREFECT_API_URL": server.api_url}
-        first = _weave(["run", "--dag", str(dag)], env)
-        t.add("tracebacks", _tracebacks(first.stdout, first.stderr))
+        env = {**child_env(home), "PREFECT_API_URL": server.api_url}
+        first = weave(["run", "--dag", str(dag)], env)
+        t.add("tracebacks", tracebacks(first.stdout, first.stderr))
         if first.returncode != 0:
             raise SystemExit(f"populating run failed: {first.stderr[-2000:]}")
         for trial in range(n):
@@ -390,10 +228,10 @@ def corruptions(work: Path, n: int, rng: random.Random) -> Tally:
             t.add("corruptions")
             t.add(what.split(" ")[0] if not what.startswith("manifest") else "manifest")
 
-            st = _weave(["status", "--dag", str(dag), "--json"], env)
-            ver = _weave(["verify", "--dag", str(dag), "--json"], env)
-            run = _weave(["run", "--dag", str(dag), "--verify"], env)
-            t.add("tracebacks", _tracebacks(st.stdout, st.stderr, ver.stdout, ver.stderr, run.stdout, run.stderr))
+            st = weave(["status", "--dag", str(dag), "--json"], env)
+            ver = weave(["verify", "--dag", str(dag), "--json"], env)
+            run = weave(["run", "--dag", str(dag), "--verify"], env)
+            t.add("tracebacks", tracebacks(st.stdout, st.stderr, ver.stdout, ver.stderr, run.stdout, run.stderr))
             try:
                 rows = json.loads(st.stdout)
                 row = next(r for r in rows if (r["stage"], r["unit"]) == (stage, unit))
@@ -414,7 +252,7 @@ def corruptions(work: Path, n: int, rng: random.Random) -> Tally:
                 t.notes.append(f"corruption {trial} ({what} in {stage}/{unit}) not handled: verify rc "
                                f"{ver.returncode}, run rc {run.returncode}: {run.stderr[-300:]}")
             log.info("corruption %d/%d: %s in %s/%s", trial + 1, n, what, stage, unit)
-        clean = _weave(["verify", "--dag", str(dag)], env)
+        clean = weave(["verify", "--dag", str(dag)], env)
         t.add("verify_failed_at_end", int(clean.returncode != 0))
         t.add("moved_aside", len(list(Path(store.root).glob("*/*/.corrupt-*"))))
     return t
