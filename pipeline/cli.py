@@ -23,42 +23,19 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .cli_errors import FAILED, OneLineErrorsGroup, fail
-from .dag import load_dag, parse_set
-from .integrity import Check
-from .maintenance import collect, verify_store
-from .plan import Plan, build_plan, default_dag_path
+from .cli_app import DagOpt, ProfileOpt, SetOpt, app, console, dag_path, fail_usage, line, out
+from .cli_errors import FAILED
+from .cli_store import gc, verify
+from .dag import parse_set
+from .plan import Plan, build_plan
 from .settings import configure_logging, configure_prefect_env
-
-app = typer.Typer(add_completion=False, no_args_is_help=True, cls=OneLineErrorsGroup,
-                  pretty_exceptions_enable=False, help="Weave: HOI clips to G1 loco-manipulation skills.")
-console = Console(stderr=True, width=None if sys.stderr.isatty() else 140)
-out = Console()
-
-DagOpt = Annotated[Path | None, typer.Option("--dag", help="DAG file (default: $WEAVE_DAG or the project's dag.yaml)")]
-ProfileOpt = Annotated[str | None, typer.Option("--profile", help="profile from dag.yaml")]
-SetOpt = Annotated[list[str] | None, typer.Option("--set", help="override: stage.param=value (repeatable)")]
-
-
-def _dag(dag: Path | None) -> Path:
-    return (dag or default_dag_path()).resolve()
-
-
-def _fail(msg: str, code: int = 2) -> None:
-    fail(msg, code)
-
-
-def _line(msg: str) -> None:
-    """One unwrapped line on stderr (messages may hold brackets: no markup)."""
-    console.print(escape(msg), soft_wrap=True, highlight=False)
 
 
 def _plan(dag: Path | None, profile: str | None, set_: list[str] | None) -> Plan:
-    return build_plan(_dag(dag), profile=profile, overrides=parse_set(set_ or [])).settle_dataset_keys()
+    return build_plan(dag_path(dag), profile=profile, overrides=parse_set(set_ or [])).settle_dataset_keys()
 
 
 def _fmt(v: Any) -> str:
@@ -87,13 +64,13 @@ def run(
     Exit 0 when every unit is computed, cached or rejected by a quality gate;
     1 when a unit failed or nothing was selected; 2 for a configuration error.
     """
-    path = _dag(dag)
+    path = dag_path(dag)
     configure_prefect_env(path.parent, verbose)
     configure_logging(verbose)
     if runner not in ("local", "dask"):
-        _fail(f"--runner must be local or dask, not {runner!r}")
+        fail_usage(f"--runner must be local or dask, not {runner!r}")
     if runner == "dask" and not os.environ.get("PREFECT_API_URL"):
-        _fail(
+        fail_usage(
             "--runner dask needs a running Prefect server: in ephemeral mode every Dask worker would start its own "
             "temporary server on the same database. Start one with `prefect server start --host 127.0.0.1` and "
             "set PREFECT_API_URL=http://127.0.0.1:4200/api"
@@ -103,7 +80,7 @@ def run(
     selected = plan.selected(until=until, only=only)
     why = plan.nothing_to_run(selected)
     if why is not None:
-        _fail(f"nothing to run: {why}", FAILED)
+        fail_usage(f"nothing to run: {why}", FAILED)
 
     if os.environ.get("PREFECT_API_URL"):
         _run_flow(plan, path, profile, overrides, clips, until, only, runner, address, workers, verify)
@@ -162,16 +139,16 @@ def _run_flow(plan: Plan, path: Path, profile: str | None, overrides: list[str],
     if notes:
         console.print("[bold yellow]recomputed damaged artifacts (the damaged copies were kept):[/]")
         for r in notes:
-            _line(f"  {r.stage}/{r.unit}: {r.note}")
+            line(f"  {r.stage}/{r.unit}: {r.note}")
     if summary.rejected:
         console.print("[bold yellow]rejected by quality gates (no artifact; downstream dropped):[/]")
         for r in summary.rejected:
             if r.status == "rejected":
-                _line(f"  {r.stage}/{r.unit}: {r.error}")
+                line(f"  {r.stage}/{r.unit}: {r.error}")
     if summary.failed:
         console.print("[bold red]failed units:[/]")
         for r in summary.failed:
-            _line(f"  {r.stage}/{r.unit}: {r.error}")
+            line(f"  {r.stage}/{r.unit}: {r.error}")
         raise typer.Exit(FAILED)
 
 
@@ -279,7 +256,7 @@ def show(
     sp = plan.stage(stage)
     names = [unit] if unit else list(sp.keys)
     if unit and unit not in sp.keys:
-        _fail(f"stage '{stage}' has no unit '{unit}' (units: {list(sp.keys)})")
+        fail_usage(f"stage '{stage}' has no unit '{unit}' (units: {list(sp.keys)})")
     docs = []
     for name in names:
         key = sp.keys[name]
@@ -316,85 +293,6 @@ def show(
         out.print(t)
 
 
-def _check_row(c: Check) -> dict[str, Any]:
-    parts = c.path.rstrip("/").rsplit("/", 3)[-3:]
-    return {"stage": parts[0], "unit": parts[1], "key": parts[2], "state": c.state, "path": c.path,
-            "files": c.files, "bytes": c.bytes, "problems": list(c.problems)}
-
-
-@app.command()
-def verify(
-    stage: Annotated[str | None, typer.Argument(help="stage name (default: every stage of the DAG)")] = None,
-    dag: DagOpt = None,
-    profile: ProfileOpt = None,
-    as_json: Annotated[bool, typer.Option("--json", help="one JSON document on stdout")] = False,
-) -> None:
-    """Check every artifact of the store (every key, current or not) against its manifest's sizes and sha256.
-
-    Reads only. Lists every damaged artifact with each bad file and exits 1 if there is one; artifacts written
-    before digests were recorded are listed as unverifiable. `weave run` recomputes damaged current
-    artifacts (moving the damaged copy aside); `weave gc --corrupt` deletes moved-aside copies.
-    """
-    d = load_dag(_dag(dag), profile=profile, validate_params=False)
-    if stage is not None and stage not in d.order:
-        _fail(f"unknown stage '{stage}' (stages: {d.order})")
-    from .artifacts import ArtifactStore
-
-    store = ArtifactStore(d.store_root)
-    checks = verify_store(store, [stage] if stage else d.order, full=True)
-    bad = [c for c in checks if not c.ok]
-    summary = {"store": store.url, "artifacts": len(checks), "intact": sum(c.state == "ok" for c in checks),
-               "unverifiable": sum(c.state == "legacy" for c in checks), "damaged": len(bad),
-               "files": sum(c.files for c in checks), "bytes": sum(c.bytes for c in checks)}
-    if as_json:
-        doc = {**summary, "problems": [_check_row(c) for c in bad],
-               "unverifiable_artifacts": [c.path for c in checks if c.state == "legacy"]}
-        sys.stdout.write(json.dumps(doc, indent=2) + "\n")
-    else:
-        for c in bad:
-            for p in c.problems:
-                _line(f"{c.state}: {p}")
-        _line(f"verified {summary['artifacts']} artifacts ({summary['files']} files, {summary['bytes'] / 1e6:.1f} MB) "
-              f"in {store.url}: {summary['intact']} intact, {summary['damaged']} damaged, "
-              f"{summary['unverifiable']} unverifiable (no digests)")
-    if bad:
-        raise typer.Exit(FAILED)
-
-
-@app.command()
-def gc(
-    dag: DagOpt = None,
-    corrupt: Annotated[bool, typer.Option("--corrupt", help="also delete damaged artifacts that runs moved "
-                                          "aside (.corrupt-*)")] = False,
-    older_than: Annotated[float, typer.Option("--older-than", min=0.0, help="hours after which build folders of "
-                                              "other hosts and interrupted uploads count as abandoned")] = 24.0,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="list what would be removed, remove nothing")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="one JSON document on stdout")] = False,
-) -> None:
-    """Remove what interrupted runs left in the store: build folders whose writer is gone (.tmp-*), and
-    with --corrupt the damaged artifacts moved aside. Intact artifacts are never touched."""
-    d = load_dag(_dag(dag), validate_params=False)
-    from .artifacts import ArtifactStore
-
-    store = ArtifactStore(d.store_root)
-    rep = collect(store, corrupt=corrupt, max_age_s=older_than * 3600.0, dry_run=dry_run)
-    if as_json:
-        doc = {"store": store.url, "dry_run": dry_run, "bytes_removed": rep.bytes_removed,
-               "removed": [{"path": i.path, "kind": i.kind, "bytes": i.bytes} for i in rep.removed],
-               "kept": [{"path": i.path, "kind": i.kind, "bytes": i.bytes, "stale": i.stale} for i in rep.kept]}
-        sys.stdout.write(json.dumps(doc, indent=2) + "\n")
-        return
-    verb = "would remove" if dry_run else "removed"
-    for i in rep.removed:
-        _line(f"{verb} {i.kind}: {i.path}")
-    kept_corrupt = [i for i in rep.kept if i.kind == "corrupt"]
-    live = [i for i in rep.kept if i.kind != "corrupt"]
-    _line(f"{verb} {len(rep.removed)} folder(s), {rep.bytes_removed / 1e6:.1f} MB, in {store.url}"
-          + (f"; kept {len(kept_corrupt)} damaged artifact(s) moved aside (--corrupt deletes them)"
-             if kept_corrupt else "")
-          + (f"; kept {len(live)} build folder(s) of running writers" if live else ""))
-
-
 @app.command()
 def serve(
     dag: DagOpt = None,
@@ -402,11 +300,11 @@ def serve(
     name: Annotated[str, typer.Option("--name", help="deployment name")] = "default",
 ) -> None:
     """Serve deployment ``weave/<name>``; then ``prefect deployment run weave/<name>`` runs the DAG."""
-    path = _dag(dag)
+    path = dag_path(dag)
     configure_prefect_env(path.parent)
     configure_logging(False)
     if not os.environ.get("PREFECT_API_URL"):
-        _fail(
+        fail_usage(
             "weave serve needs a Prefect server: run `prefect server start --host 127.0.0.1` and set "
             "PREFECT_API_URL=http://127.0.0.1:4200/api (without it Prefect is ephemeral and deployments vanish)"
         )
@@ -417,6 +315,10 @@ def serve(
     dep = weave_flow.to_deployment(name=name, parameters={"dag": str(path), "profile": profile})
     console.print(f"serving deployment [bold]weave/{name}[/] (dag {path}); Ctrl-C to stop")
     prefect_serve(dep)
+
+
+app.command()(verify)
+app.command()(gc)
 
 
 def _load_plugins() -> None:
