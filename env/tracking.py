@@ -7,7 +7,8 @@ proportion to the objects' total reference frames (at least one world each
 when there are enough worlds), and a world only draws references of its own
 object. The MDP is documented in :mod:`env.config` (actions),
 :mod:`env.observations`, :mod:`env.rewards`, :mod:`env.terminations`
-and :mod:`env.sampling`; the physics in :mod:`env.backend`.
+and :mod:`env.sampling`; the physics in :mod:`env.backend`, which world
+simulates what in :mod:`env.worlds`.
 
 One control step (50 Hz):
 
@@ -30,10 +31,8 @@ One control step (50 Hz):
 
 from __future__ import annotations
 
-import functools
 import logging
-from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -49,6 +48,7 @@ from env.sampling import AdaptiveSampler
 from env.surface import SurfaceGrids
 from env.terminations import lost_contact_now
 from env.tmath import quat_err_angle, quat_mul, quat_rotate, quat_rotate_inv
+from env.worlds import assign_objects, make_backend, torch_threads
 from models import objects
 from models.geometry.bps import bps_descriptor
 from models.robot import names
@@ -60,62 +60,7 @@ __all__ = ["TrackingEnv", "assign_objects", "make_backend"]
 log = logging.getLogger(__name__)
 
 N_TIPS = len(names.FINGERTIP_SITES)
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def _torch_threads(method: F) -> F:
-    """Run ``method`` with ``cfg.torch_threads`` torch intra-op threads (restored afterwards)."""
-
-    @functools.wraps(method)
-    def wrapper(self, *args, **kwargs):
-        want = self.cfg.torch_threads
-        if want is None:
-            return method(self, *args, **kwargs)
-        prev = torch.get_num_threads()
-        torch.set_num_threads(want)
-        try:
-            return method(self, *args, **kwargs)
-        finally:
-            torch.set_num_threads(prev)
-
-    return wrapper  # type: ignore[return-value]
 N_HAND_LINKS = len(names.HAND_CONTACT_LINKS)
-
-
-def assign_objects(bank: ReferenceBank, num_worlds: int) -> list[str]:
-    """Object of each world: proportional to each object's reference frames, at least one world each
-    when ``num_worlds`` allows (largest remainders; ties by name)."""
-    frames: dict[str, int] = {}
-    for o, n in zip(bank.objects, bank.length.tolist()):
-        frames[o] = frames.get(o, 0) + int(n)
-    objs = sorted(frames, key=lambda o: (-frames[o], o))
-    if num_worlds < len(objs):
-        log.warning("%d worlds for %d objects: objects %s get no world", num_worlds, len(objs), objs[num_worlds:])
-        objs = objs[:num_worlds]
-    total = sum(frames[o] for o in objs)
-    base = dict.fromkeys(objs, 1)
-    rest = num_worlds - len(objs)
-    want = {o: rest * frames[o] / total for o in objs}
-    for o in objs:
-        base[o] += int(np.floor(want[o]))
-    left = num_worlds - sum(base.values())
-    for o in sorted(objs, key=lambda o: (-(want[o] - np.floor(want[o])), o))[:left]:
-        base[o] += 1
-    return [o for o in sorted(objs) for _ in range(base[o])]
-
-
-def make_backend(kind: str, world_objects: Sequence[str], threads: int = 2, cuda_graphs: bool = True) -> Backend:
-    """The physics backend ``kind`` for these worlds (``threads``: CPU pool size; ``cuda_graphs``:
-    whether the warp backend may capture CUDA graphs on a GPU)."""
-    if kind == "cpu":
-        from env.cpu import CpuBackend
-
-        return CpuBackend(world_objects, threads=threads)
-    if kind == "warp":
-        from env.warp import WarpBackend  # optional extra: mujoco_warp
-
-        return WarpBackend(world_objects, graph=None if cuda_graphs else False)
-    raise ValueError(f"unknown backend {kind!r} (cpu | warp)")
 
 
 class TrackingEnv:
@@ -327,7 +272,7 @@ class TrackingEnv:
         f = getattr(self.backend, "nominal_dampratio", None)
         return float(f()) if f is not None else 1.0
 
-    @_torch_threads
+    @torch_threads
     def reset(self, ref: Tensor | None = None, start: Tensor | None = None) -> Obs:
         """Reset every world (sampled starts, or the given ``ref``/``start`` per world); returns observations."""
         ids = torch.arange(self.num_envs, device=self.device)
@@ -338,7 +283,7 @@ class TrackingEnv:
         return self._obs
 
     # ---- step -------------------------------------------------------------------
-    @_torch_threads
+    @torch_threads
     def step(self, actions: Tensor) -> tuple[Obs, Tensor, Tensor, Tensor, dict]:
         self._ensure_obs()
         cfg, b = self.cfg, self.bank
