@@ -51,10 +51,11 @@ from models.assets import holosoma_file, omomo_demo_dir
 from motion.contact import DELTA_CONTACT, DELTA_FAR
 from motion.errors import HumanDataError
 from motion.formats.derived_contacts import ContactDerivation
+from motion.formats.discovery import SUFFIX_FORMAT, clip_files, unreadable_reason
 from motion.formats.intermimic_pt import intermimic_clip
 from motion.formats.naming import find_object_mesh, parse_clip_id
 from motion.formats.smplx_npz import SmplxOptions, smplx_clip
-from motion.object_track import SIDECAR_SUFFIXES, find_sidecar, read_header
+from motion.object_track import find_sidecar, read_header
 from motion.skeleton import smplh_skeleton
 from motion.smplx_model import model_file
 from motion.smplx_sequence import peek_gender
@@ -69,8 +70,6 @@ log = logging.getLogger(__name__)
 
 HEADLINE = ("frames", "hand_contact_frac", "object_travel_m")
 SCHEMA = Clip.SCHEMA
-Format = Literal["intermimic_pt", "smplx_npz"]
-_SUFFIX: dict[str, Format] = {".pt": "intermimic_pt", ".npz": "smplx_npz"}
 
 
 class Params(StageParams):
@@ -192,33 +191,6 @@ def _digest(path: Path | None) -> str | None:
     return _digest_cached(str(path), st.st_mtime_ns, st.st_size)
 
 
-def _outside(path: Path, src: Path) -> str | None:
-    """Why ``path`` (an entry of the source folder ``src``) cannot be read as a file of it, or None."""
-    if path.is_symlink():
-        target = path.resolve()
-        if not target.is_relative_to(src):
-            return f"a symlink to {target}, outside the source folder {src}; refused"
-        if not target.exists():
-            return f"a symlink to {target}, which does not exist"
-    if path.is_dir():
-        return "a folder, not a clip file"
-    if not path.is_file():
-        return "not a regular file"
-    return None
-
-
-def _clip_files(src: Path, fmt: str) -> list[tuple[Path, Format, str | None]]:
-    """``(file, format, problem)`` of every clip-named entry of ``src`` (problem None for readable files)."""
-    out: list[tuple[Path, Format, str | None]] = []
-    for f in sorted(src.iterdir()):
-        kind = _SUFFIX.get(f.suffix)
-        if kind is None or any(f.name.endswith(s) for s in SIDECAR_SUFFIXES):
-            continue
-        if fmt in ("auto", kind):
-            out.append((f, kind, _outside(f, src)))
-    return out
-
-
 def _rejected(f: Path, error: str) -> UnitPlan:
     return UnitPlan(name=placeholder_name(str(f)), clip="", meta={"file": str(f)}, error=error)
 
@@ -268,7 +240,7 @@ def _synthetic_units(params: Params) -> list[UnitPlan]:
 def _folder_units(params: Params, source: str) -> list[UnitPlan]:
     src = _source_dir(source)
     mesh_dirs = _mesh_dirs(params)
-    files = _clip_files(src, params.format)
+    files = clip_files(src, params.format)
     by_id: dict[str, list[Path]] = {}
     for f, _, _ in files:
         by_id.setdefault(f.stem, []).append(f)
@@ -294,7 +266,8 @@ def _folder_units(params: Params, source: str) -> list[UnitPlan]:
                 heights = (path, file_digest(str(path)) if path.exists() else "missing")
             out.append(_intermimic_unit(f, clip, mesh_dirs, *heights))
     if not out:
-        others = sorted({f.suffix for f in src.iterdir() if _SUFFIX.get(f.suffix, params.format) != params.format})
+        others = sorted({f.suffix for f in src.iterdir()
+                         if SUFFIX_FORMAT.get(f.suffix, params.format) != params.format})
         hint = ""
         if params.format != "auto" and others:
             hint = f" (it has {', '.join(others)} files; load.format=auto reads them)"
@@ -325,7 +298,7 @@ def _smplx_unit(f: Path, clip: str, params: Params, mesh_dirs: list[Path], src: 
     sidecar = mesh = None
     try:
         sidecar = find_sidecar(f)
-        problem = _outside(sidecar, src) if sidecar is not None else None
+        problem = unreadable_reason(sidecar, src) if sidecar is not None else None
         if problem is not None:
             raise HumanDataError(f"{sidecar}: {problem}")
         if sidecar is not None:

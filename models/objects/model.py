@@ -286,6 +286,19 @@ class ObjectModel:
         body = child.worldbody.add_body(name="body", pos=list(map(float, pos)), quat=list(map(float, quat)))
         if free:
             body.add_freejoint(name="free")
+        self._add_collision_geoms(child, body)
+        self._add_visual_geoms(child, body)
+        body.explicitinertial = True
+        body.mass = float(self.mass)
+        body.ipos = list(self.inertia.com)
+        body.iquat = list(self.inertia.quat)
+        body.inertia = list(self.inertia.diag)
+        attached = parent.add_frame().attach_body(body, f"{name}_", "")
+        attached.name = name
+        return attached
+
+    def _add_collision_geoms(self, spec: mujoco.MjSpec, body: mujoco.MjsBody) -> None:
+        """Collision geoms ``col{i}``: one per primitive, then one per convex mesh (group 3)."""
         fric = [float(self.friction), TORSIONAL_FRICTION, ROLLING_FRICTION]
         col_rgba = [0.8, 0.3, 0.3, 0.4]
         for i, prim in enumerate(self.primitives):
@@ -301,7 +314,7 @@ class ObjectModel:
                 rgba=col_rgba,
             )
         for j, hull in enumerate(self.collision_meshes):
-            mesh = child.add_mesh(name=f"hull{j}")
+            mesh = spec.add_mesh(name=f"hull{j}")
             mesh.uservert = np.asarray(hull.vertices, dtype=np.float32).ravel().tolist()
             mesh.userface = np.asarray(hull.faces, dtype=np.int32).ravel().tolist()
             body.add_geom(
@@ -312,9 +325,12 @@ class ObjectModel:
                 group=3,
                 rgba=col_rgba,
             )
+
+    def _add_visual_geoms(self, spec: mujoco.MjSpec, body: mujoco.MjsBody) -> None:
+        """Visual geoms (group 2, no contact): the real mesh ``visual`` if set, else ``visual{i}`` per primitive."""
         rgba = list(self.rgba)
         if self.visual_mesh_path is not None:
-            mesh = child.add_mesh(name="visual")
+            mesh = spec.add_mesh(name="visual")
             mesh.file = str(self.visual_mesh_path)
             mesh.scale = [self.visual_mesh_scale] * 3
             mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL  # open scans have no volume
@@ -327,25 +343,17 @@ class ObjectModel:
                 conaffinity=0,
                 rgba=rgba,
             )
-        else:
-            for i, prim in enumerate(self.primitives):
-                size = list(prim.size) + [0.0] * (3 - len(prim.size))
-                body.add_geom(
-                    name=f"visual{i}",
-                    type=GEOM_TYPE[prim.kind],
-                    size=size,
-                    pos=list(prim.pos),
-                    quat=list(prim.quat),
-                    group=2,
-                    contype=0,
-                    conaffinity=0,
-                    rgba=rgba,
-                )
-        body.explicitinertial = True
-        body.mass = float(self.mass)
-        body.ipos = list(self.inertia.com)
-        body.iquat = list(self.inertia.quat)
-        body.inertia = list(self.inertia.diag)
-        attached = parent.add_frame().attach_body(body, f"{name}_", "")
-        attached.name = name
-        return attached
+            return
+        for i, prim in enumerate(self.primitives):
+            size = list(prim.size) + [0.0] * (3 - len(prim.size))
+            body.add_geom(
+                name=f"visual{i}",
+                type=GEOM_TYPE[prim.kind],
+                size=size,
+                pos=list(prim.pos),
+                quat=list(prim.quat),
+                group=2,
+                contype=0,
+                conaffinity=0,
+                rgba=rgba,
+            )
