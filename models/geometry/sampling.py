@@ -19,7 +19,7 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
-from models.geometry.primitives import union_sample_surface
+from models.geometry.union import union_sample_surface
 
 if TYPE_CHECKING:
     from models.objects.model import ObjectModel

@@ -38,7 +38,7 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
-from models.geometry.primitives import covered, union_query, union_sdf
+from models.geometry.union import covered, union_query, union_sdf
 
 if TYPE_CHECKING:
     from models.objects.model import ObjectModel

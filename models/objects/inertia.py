@@ -23,7 +23,8 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike
 
-from models.geometry.primitives import Primitive, union_sample_surface
+from models.geometry.primitives import Primitive
+from models.geometry.union import union_sample_surface
 from spatial.transforms import mat_to_quat, quat_to_mat
 
 __all__ = ["Inertia", "solid_from_primitives", "shell_from_primitives", "solid_from_mesh"]

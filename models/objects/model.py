@@ -39,7 +39,8 @@ import numpy as np
 import trimesh
 
 from models.geometry.meshing import box_union_mesh, marching_tetrahedra
-from models.geometry.primitives import Primitive, union_sdf
+from models.geometry.primitives import Primitive
+from models.geometry.union import union_sdf
 from models.objects.inertia import Inertia
 from spatial.transforms import quat_to_mat
 

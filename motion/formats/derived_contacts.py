@@ -59,7 +59,7 @@ def derive_contacts(points: np.ndarray, samples: PartSamples, joints: np.ndarray
         HumanDataError: naming the mesh when its signed distance cannot be built.
     """
     from models.geometry import ObjectSDF
-    from models.geometry.primitives import union_sdf
+    from models.geometry.union import union_sdf
     from models.objects import from_mesh
 
     t0 = time.perf_counter()

@@ -9,7 +9,8 @@ import trimesh
 from models import objects
 from models.geometry import MeshSDF, ObjectSDF, bps_basis, bps_descriptor, bps_points, sample_surface
 from models.geometry.meshing import box_union_mesh, marching_tetrahedra
-from models.geometry.primitives import Primitive, covered, union_query
+from models.geometry.primitives import Primitive
+from models.geometry.union import covered, union_query
 from spatial.transforms import quat_from_axis_angle
 
 NINE = objects.names()
@@ -226,7 +227,7 @@ def test_sampling_union_area_matches_mesh_area():
     obj = objects.get("woodchair")
     total = sum(p.area for p in obj.primitives)
     rng = np.random.default_rng(0)
-    from models.geometry.primitives import union_sample_surface
+    from models.geometry.union import union_sample_surface
 
     n = 40_000
     cand_counts = rng.multinomial(n, [p.area / total for p in obj.primitives])

@@ -375,7 +375,7 @@ def test_model_file_is_never_unpickled(tmp_path, smplx_folder, capsys):
 
 def test_branch_and_bound_distances_equal_the_exhaustive_ones(smplx_folder):
     from models.geometry import ObjectSDF
-    from models.geometry.primitives import union_sdf
+    from models.geometry.union import union_sdf
     from models.objects import from_mesh
     from motion.contact import part_distances
 
