@@ -19,9 +19,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from fault_tools import WEAVE, Tally, alive, child_env, children, servers_of, tracebacks, weave
+from fault_tools import WEAVE, Tally, child_env, servers_of, tracebacks, weave
 
 from pipeline.artifacts import ArtifactStore
+from pipeline.hygiene import child_pids, running
 from pipeline.toy import write_dag
 
 log = logging.getLogger("store_faults")
@@ -100,7 +101,7 @@ def _kill_once(k: KillSetup, trial: int, full_s: float, rng: random.Random, t: T
         time.sleep(rng.uniform(0.0, 2.0))
         t.add("kills_after_a_write_began")
     writing = bool(set(k.store.glob("*/*/.tmp-*")) - before)
-    spawned = children(proc.pid)
+    spawned = child_pids(proc.pid)
     if proc.poll() is None:
         proc.send_signal(signal.SIGKILL)
         t.add("kills")
@@ -110,9 +111,9 @@ def _kill_once(k: KillSetup, trial: int, full_s: float, rng: random.Random, t: T
         t.add("finished_before_the_kill")
     proc.wait()
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (any(alive(p) for p in spawned) or servers_of(k.home)):
+    while time.monotonic() < deadline and (any(running(p) for p in spawned) or servers_of(k.home)):
         time.sleep(0.2)
-    t.add("processes_left", sum(alive(p) for p in spawned) + len(servers_of(k.home)))
+    t.add("processes_left", sum(running(p) for p in spawned) + len(servers_of(k.home)))
     for p in _key_folders(k.store, k.stages):
         stage, unit, key = p.parts[-3], p.parts[-2], p.name
         if ArtifactStore(str(k.store)).check(stage, unit, key, full=True).state != "ok":

@@ -11,6 +11,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pipeline.hygiene import running
+
 WEAVE = str(Path(sys.executable).with_name("weave"))
 TRACEBACK = "Traceback (most recent call last)"
 
@@ -49,27 +51,6 @@ def tracebacks(*texts: str) -> int:
     return sum(t.count(TRACEBACK) for t in texts)
 
 
-def children(pid: int) -> list[int]:
-    """Process ids whose parent is ``pid``."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                if int((d / "stat").read_text().rsplit(")", 1)[-1].split()[1]) == pid:
-                    out.append(int(d.name))
-            except (OSError, IndexError, ValueError):
-                continue
-    return out
-
-
-def alive(pid: int) -> bool:
-    """Whether ``pid`` exists and is not a zombie."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
-
-
 def servers_of(prefect_home: Path) -> list[int]:
     """Live uvicorn processes started with this PREFECT_HOME (whoever their parent is)."""
     needle = f"PREFECT_HOME={prefect_home}".encode()
@@ -79,7 +60,7 @@ def servers_of(prefect_home: Path) -> list[int]:
             continue
         try:
             if b"uvicorn" in (d / "cmdline").read_bytes() and needle in (d / "environ").read_bytes().split(b"\0"):
-                if alive(int(d.name)):
+                if running(int(d.name)):
                     out.append(int(d.name))
         except OSError:
             continue

@@ -44,6 +44,8 @@ __all__ = [
     "corrupt_name",
     "remote_build_root",
     "is_stale",
+    "running",
+    "child_pids",
     "find_leftovers",
     "remove",
 ]
@@ -101,6 +103,36 @@ def pid_alive(pid: int) -> bool:
     except OSError:
         return False
     return True
+
+
+def _stat_fields(pid: int) -> list[str] | None:
+    """The fields of ``/proc/<pid>/stat`` after the command name (Linux), None when unreadable."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()
+    except OSError:
+        return None
+
+
+def running(pid: int) -> bool:
+    """Whether ``pid`` exists and is not a zombie (Linux ``/proc``; elsewhere: whether it exists)."""
+    if not pid_alive(pid):
+        return False
+    fields = _stat_fields(pid)
+    return fields is None or (bool(fields) and fields[0] != "Z")
+
+
+def child_pids(pid: int) -> list[int]:
+    """Ids of the processes whose parent is ``pid`` (Linux ``/proc``; empty elsewhere)."""
+    out = []
+    proc = Path("/proc")
+    if not proc.is_dir():
+        return out
+    for d in proc.iterdir():
+        if d.name.isdigit():
+            fields = _stat_fields(int(d.name))
+            if fields and len(fields) > 1 and fields[1].isdigit() and int(fields[1]) == pid:
+                out.append(int(d.name))
+    return out
 
 
 def tmp_name(key: str) -> str:

@@ -32,7 +32,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -303,17 +303,7 @@ class ObjectModel:
         fric = [float(self.friction), TORSIONAL_FRICTION, ROLLING_FRICTION]
         col_rgba = [0.8, 0.3, 0.3, 0.4]
         for i, prim in enumerate(self.primitives):
-            size = list(prim.size) + [0.0] * (3 - len(prim.size))
-            body.add_geom(
-                name=f"col{i}",
-                type=GEOM_TYPE[prim.kind],
-                size=size,
-                pos=list(prim.pos),
-                quat=list(prim.quat),
-                friction=fric,
-                group=3,
-                rgba=col_rgba,
-            )
+            _add_primitive_geom(body, f"col{i}", prim, friction=fric, group=3, rgba=col_rgba)
         for j, hull in enumerate(self.collision_meshes):
             mesh = spec.add_mesh(name=f"hull{j}")
             mesh.uservert = np.asarray(hull.vertices, dtype=np.float32).ravel().tolist()
@@ -346,15 +336,10 @@ class ObjectModel:
             )
             return
         for i, prim in enumerate(self.primitives):
-            size = list(prim.size) + [0.0] * (3 - len(prim.size))
-            body.add_geom(
-                name=f"visual{i}",
-                type=GEOM_TYPE[prim.kind],
-                size=size,
-                pos=list(prim.pos),
-                quat=list(prim.quat),
-                group=2,
-                contype=0,
-                conaffinity=0,
-                rgba=rgba,
-            )
+            _add_primitive_geom(body, f"visual{i}", prim, group=2, contype=0, conaffinity=0, rgba=rgba)
+
+
+def _add_primitive_geom(body: mujoco.MjsBody, name: str, prim: Primitive, **attrs: Any) -> None:
+    """One geom for ``prim`` (its kind, MuJoCo half sizes padded to 3, pose in the object frame) with ``attrs``."""
+    body.add_geom(name=name, type=GEOM_TYPE[prim.kind], size=list(prim.size) + [0.0] * (3 - len(prim.size)),
+                  pos=list(prim.pos), quat=list(prim.quat), **attrs)

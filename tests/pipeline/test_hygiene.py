@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pipeline import hygiene
 from pipeline.artifacts import ArtifactStore
@@ -97,3 +98,21 @@ def test_gc_deletes_moved_aside_damage_only_when_asked(tmp_path):
     assert {i.path for i in second.removed} == {str(paths["corrupt"])} and second.bytes_removed == 5
     assert paths["live"].exists() and paths["scratch"].exists()
     assert [c.state for c in verify_store(store)] == ["ok"]
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_child_pids_and_running_tell_live_zombie_and_reaped_children() -> None:
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    try:
+        assert proc.pid in hygiene.child_pids(os.getpid())
+        assert hygiene.running(proc.pid)
+    finally:
+        proc.stdin.close()  # the child exits; until it is waited for it is a zombie
+    deadline = time.monotonic() + 10
+    while hygiene.running(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert not hygiene.running(proc.pid)
+    assert hygiene.pid_alive(proc.pid)  # a zombie still has its pid
+    proc.wait()
+    assert not hygiene.running(proc.pid)
+    assert proc.pid not in hygiene.child_pids(os.getpid())

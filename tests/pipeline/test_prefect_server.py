@@ -11,19 +11,14 @@ import time
 
 import pytest
 
+from pipeline import hygiene
+
 
 def gone(pid: int, within_s: float) -> bool:
+    """Whether ``pid`` stops running (exits; a zombie of an exited child of ours counts) within ``within_s``."""
     deadline = time.monotonic() + within_s
     while time.monotonic() < deadline:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return True
-        try:  # a zombie of an exited child of ours counts as gone
-            with open(f"/proc/{pid}/stat") as f:
-                if f.read().rsplit(")", 1)[-1].split()[0] == "Z":
-                    return True
-        except OSError:
+        if not hygiene.running(pid):
             return True
         time.sleep(0.1)
     return False

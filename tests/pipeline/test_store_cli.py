@@ -12,30 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from pipeline.hygiene import child_pids, running
 from pipeline.toy import write_dag
 
 pytestmark = pytest.mark.slow
-
-
-def children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                if int((d / "stat").read_text().rsplit(")", 1)[-1].split()[1]) == pid:
-                    out.append(int(d.name))
-            except (OSError, IndexError, ValueError):
-                continue
-    return out
-
-
-def alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[0]
-        return state != "Z"
-    except (OSError, IndexError):
-        return False
 
 
 def one_line(proc) -> str:
@@ -71,14 +51,14 @@ def test_kill_9_leaves_no_server_and_no_complete_looking_partial(tmp_path, weave
             assert proc.poll() is None, "the run ended before writing"
             time.sleep(0.2)
         assert list(store.glob("*/.tmp-*")), "no unit started writing"
-        spawned = children(proc.pid)
+        spawned = child_pids(proc.pid)
         assert spawned, "the run has no server process"
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and any(alive(p) for p in spawned):
+        while time.monotonic() < deadline and any(running(p) for p in spawned):
             time.sleep(0.2)
-        assert not any(alive(p) for p in spawned), "a process of the killed run is still running"
+        assert not any(running(p) for p in spawned), "a process of the killed run is still running"
     finally:
         proc.kill()
     assert [p for p in store.glob("*/*") if not p.name.startswith(".")] == []  # nothing looks complete
