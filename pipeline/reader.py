@@ -8,15 +8,13 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .filesystem import StoreError
 from .integrity import DATA
-
-if TYPE_CHECKING:
-    from .artifacts import ArtifactStore
+from .store_view import StoreView
 
 __all__ = ["ArtifactMissing", "ArtifactCorrupt", "Artifact"]
 
@@ -40,7 +38,7 @@ class Artifact:
     Reading damaged content raises :class:`ArtifactCorrupt` naming the file.
     """
 
-    def __init__(self, store: ArtifactStore, stage: str, unit: str, key: str,
+    def __init__(self, store: StoreView, stage: str, unit: str, key: str,
                  manifest: dict[str, Any] | None = None):
         self.store, self.stage, self.unit, self.key = store, stage, unit, key
         self.path = store.path(stage, unit, key)

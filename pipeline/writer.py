@@ -16,16 +16,14 @@ from collections.abc import Mapping
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .filesystem import StoreError, create_exclusive
 from .hygiene import remote_build_root, tmp_name
 from .integrity import DATA, MANIFEST, record_files
-
-if TYPE_CHECKING:
-    from .artifacts import ArtifactStore
+from .store_view import StoreView
 
 __all__ = ["SCHEMA_VERSION", "ArtifactWriter", "library_versions", "utc_now"]
 
@@ -73,7 +71,7 @@ def _jsonable(x: Any) -> Any:
 class ArtifactWriter:
     """Builds one artifact in a build folder; ``commit`` publishes it atomically."""
 
-    def __init__(self, store: ArtifactStore, stage: str, unit: str, key: str):
+    def __init__(self, store: StoreView, stage: str, unit: str, key: str):
         self.store, self.stage, self.unit, self.key = store, stage, unit, key
         if store.local:
             parent = Path(store.unit_dir(stage, unit))
