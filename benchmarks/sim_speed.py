@@ -7,8 +7,9 @@ Models (``models.robot.RobotConfig``), all without render-only geoms:
   line-search iterations, automatic Jacobian);
 * ``new``: ``RobotConfig()``, the default;
 * ``planning``: ``RobotConfig.planning(finger_pose)``, the new model with the
-  fingers welded at the walk-up reference's first finger targets (walk and
-  standing only: it has no fingers to squeeze with).
+  fingers welded at the walk-up reference's first finger targets and 10 ms
+  physics steps (``PhysicsConfig.planning()``; walk and standing only: it has
+  no fingers to squeeze with).
 
 Workloads, each on the model an environment or trial uses:
 
@@ -36,11 +37,16 @@ control step, as an environment calls it), world ``i`` starting
 different phases. Every (model, workload, mode) is measured ``--repeats``
 times for ``--seconds`` of wall time, round-robin over all of them, so that
 load from other processes on the host spreads over old and new alike; the
-table gives medians (physics steps/s) and the ratio to ``old``. Prints a
+table gives medians of physics steps/s and of simulated seconds per wall
+second, and ratios to ``old`` in simulated time (the same as the ratio of
+physics steps/s at equal step size; the planning model takes 10 ms steps,
+two per control step, where the others take four of 5 ms, so what a
+planner's rollout costs per simulated second is what compares). Prints a
 table and, as the last line, one JSON object with the single-thread
 new/old ratios (``standing_speedup``, ``walk_speedup``, ``hold_speedup``;
-``planning_model_speedup``: planning/old on the walk), the same ratios for
-``rollout`` and the medians.
+``planning_model_speedup``: planning/old on the walk, and
+``planning_model_physics_step_ratio``, the same in physics steps/s), the same
+ratios for ``rollout`` and the medians (physics steps/s).
 
     python benchmarks/sim_speed.py [--seconds 2.0] [--threads 2] [--worlds 256] [--repeats 5]
 """
@@ -66,7 +72,7 @@ from env.model import add_foot_sensors, env_model
 from grasp.squeeze import SqueezeConfig, build_hold_scene, squeeze_pose
 from models import scene
 from models.kinematics import full_qpos
-from models.physics import SUBSTEPS
+from models.physics import CONTROL_DT
 from models.robot import names
 from models.robot.g1 import RobotConfig
 from models.robot.inspire_hand import ACTUATED_RANGES
@@ -101,6 +107,11 @@ class Workload:
     @property
     def steps(self) -> int:
         return len(self.ctrl)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per 20 ms control step (4 at 5 ms; the planning model's 10 ms steps: 2)."""
+        return int(round(CONTROL_DT / self.model.opt.timestep))
 
     def model_at(self, t: int) -> mujoco.MjModel:
         if self.table_off is not None and t >= self.table_off:
@@ -203,8 +214,8 @@ def single(w: Workload, seconds: float) -> float:
             d.qacc_warmstart[:] = 0.0
         m = w.model_at(t)
         d.ctrl[:] = w.ctrl[t]
-        mujoco.mj_step(m, d, SUBSTEPS)
-        steps += SUBSTEPS
+        mujoco.mj_step(m, d, w.substeps)
+        steps += w.substeps
         t = (t + 1) % w.steps
         if w.ref_qpos is not None and np.linalg.norm(d.qpos[:3] - w.ref_qpos[t, :3]) > RESET_DISTANCE:
             mujoco.mj_setState(w.model, d, resets[t], STATE)
@@ -224,19 +235,20 @@ def batched(w: Workload, nworld: int, nthread: int, seconds: float) -> float:
     for t in range(w.steps):
         path[t] = _state(m0, d)
         d.ctrl[:] = w.ctrl[t]
-        mujoco.mj_step(w.model_at(t), d, SUBSTEPS)
+        mujoco.mj_step(w.model_at(t), d, w.substeps)
         if w.ref_qpos is not None and np.linalg.norm(d.qpos[:3] - w.ref_qpos[(t + 1) % w.steps, :3]) > RESET_DISTANCE:
             mujoco.mj_setState(m0, d, resets[(t + 1) % w.steps], STATE)
     phase = (np.arange(nworld) * w.steps) // nworld
     state = path[phase].copy()
-    out = np.empty((nworld, SUBSTEPS, w.start.size))
-    sens = np.empty((nworld, SUBSTEPS, m0.nsensordata))
+    sub = w.substeps
+    out = np.empty((nworld, sub, w.start.size))
+    sens = np.empty((nworld, sub, m0.nsensordata))
     qpos = slice(1, 1 + m0.nq)  # FULLPHYSICS layout: time, qpos, ...
 
     def call() -> None:
         models = [w.model_at(int(t)) for t in phase] if w.table_off is not None else m0
-        ctrl = np.repeat(w.ctrl[phase][:, None], SUBSTEPS, axis=1)
-        rollout.rollout(models, datas, state, ctrl, nstep=SUBSTEPS, state=out, sensordata=sens, persistent_pool=True)
+        ctrl = np.repeat(w.ctrl[phase][:, None], sub, axis=1)
+        rollout.rollout(models, datas, state, ctrl, nstep=sub, state=out, sensordata=sens, persistent_pool=True)
         state[:] = out[:, -1]
         phase[:] = (phase + 1) % w.steps
         restart = phase == 0
@@ -250,7 +262,7 @@ def batched(w: Workload, nworld: int, nthread: int, seconds: float) -> float:
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         call()
-        steps += nworld * SUBSTEPS
+        steps += nworld * sub
     rate = steps / (time.perf_counter() - t0)
     rollout.shutdown_persistent_pool()
     return rate
@@ -289,27 +301,35 @@ def main() -> None:
         log.info("repeat %d/%d done", r + 1, args.repeats)
     med = {k: float(np.median(v)) for k, v in runs.items()}
 
-    table = Table(title=f"Physics steps/s, medians of {args.repeats} round-robin repeats "
-                        f"(dt 5 ms, {SUBSTEPS} substeps; rollout: {args.worlds} worlds on {args.threads} threads)")
-    for c in ("workload", "model", "single thread", "ratio to old", f"rollout {args.worlds}", "ratio to old"):
+    dt = {k: w.model.opt.timestep for k, w in workloads.items()}
+    # simulated seconds per wall second: the ratio that compares models of different step sizes
+    sim = {(label, wl, mode): v * dt[(label, wl)] for (label, wl, mode), v in med.items()}
+
+    table = Table(title=f"Physics steps/s and simulated s per wall s, medians of {args.repeats} round-robin repeats "
+                        f"(rollout: {args.worlds} worlds on {args.threads} threads); ratios of simulated time to old")
+    for c in ("workload", "model", "dt ms", "single thread", "sim s/s", "ratio to old", f"rollout {args.worlds}",
+              "ratio to old"):
         table.add_column(c, justify="left" if c in ("workload", "model") else "right")
     for wl in ("standing", "walk", "hold"):
         for label in ("old", "new", "planning"):
             if (label, wl, "single") not in med:
                 continue
-            s, b = med[(label, wl, "single")], med[(label, wl, "rollout")]
-            table.add_row(wl, label, f"{s:,.0f}", f"{s / med[('old', wl, 'single')]:.2f}", f"{b:,.0f}",
-                          f"{b / med[('old', wl, 'rollout')]:.2f}")
-    Console().print(table)
+            k1, kb = (label, wl, "single"), (label, wl, "rollout")
+            table.add_row(wl, label, f"{dt[(label, wl)] * 1e3:g}", f"{med[k1]:,.0f}", f"{sim[k1]:.1f}",
+                          f"{sim[k1] / sim[('old', wl, 'single')]:.2f}", f"{med[kb]:,.0f}",
+                          f"{sim[kb] / sim[('old', wl, 'rollout')]:.2f}")
+    Console(width=130).print(table)
 
     def ratio(label: str, wl: str, mode: str) -> float:
-        return round(med[(label, wl, mode)] / med[("old", wl, mode)], 3)
+        return round(sim[(label, wl, mode)] / sim[("old", wl, mode)], 3)
 
     out = {
         "standing_speedup": ratio("new", "standing", "single"),
         "walk_speedup": ratio("new", "walk", "single"),
         "hold_speedup": ratio("new", "hold", "single"),
         "planning_model_speedup": ratio("planning", "walk", "single"),
+        "planning_model_physics_step_ratio": round(med[("planning", "walk", "single")]
+                                                   / med[("old", "walk", "single")], 3),
         "rollout": {"standing_speedup": ratio("new", "standing", "rollout"),
                     "walk_speedup": ratio("new", "walk", "rollout"),
                     "hold_speedup": ratio("new", "hold", "rollout"),

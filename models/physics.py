@@ -56,7 +56,7 @@ the contact over the palm and held worse.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 
@@ -176,6 +176,19 @@ class PhysicsConfig:
     def legacy(cls) -> PhysicsConfig:
         """The configuration before the lean contact model (the benchmark's "old" side)."""
         return cls(ls_iterations=50, jacobian="auto")
+
+    @classmethod
+    def planning(cls) -> PhysicsConfig:
+        """The planning model's physics: 10 ms steps, 2 per 20 ms control step (the control rate is unchanged).
+
+        Contact and equality time constants are 0.02 s (MuJoCo's stiffest safe value, 2 steps; it would clamp
+        the default 0.01 s grip contacts to it anyway). For rollouts without hand contact, whose results are
+        re-checked on the full model: over 0.8 s of a walk-up under PD the pelvis stays within 1 cm of the
+        full model's (``tests/models/test_robot.py``).
+        """
+        base = cls()
+        return cls(timestep=0.01, substeps=2, equality_solref=(0.02, 1.0),
+                   hand=replace(base.hand, solref=(0.02, 1.0)), object=replace(base.object, solref=(0.02, 1.0)))
 
     @property
     def control_dt(self) -> float:

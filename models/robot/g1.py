@@ -53,7 +53,11 @@ Jacobian is sparse (``PhysicsConfig.jacobian``; MuJoCo's automatic choice
 would be dense below 60 dofs, which made the elliptic-cone Hessian updates
 dominate the step). It is for phases without expected hand contact (a
 sampling planner's walk-up rollouts); whatever it plans is re-checked on the
-full model. Another finger pose is another model (build and compile: ~0.5 s).
+full model. Its physics is ``PhysicsConfig.planning()``: 10 ms steps, 2 per
+control step (the full model takes 4 of 5 ms), contact and equality time
+constants 0.02 s; what a rollout costs is per simulated second, and over
+0.8 s of a walk-up under PD its pelvis stays within 1 cm of the full model's.
+Another finger pose is another model (build and compile: ~0.5 s).
 
 World frame z-up, metres; the robot faces +x at the home pose.
 """
@@ -182,12 +186,14 @@ class RobotConfig:
 
     @classmethod
     def planning(cls, finger_pose: ArrayLike | None = None, **kw) -> RobotConfig:
-        """The planning model: fingers welded at ``finger_pose`` (12 actuated values; default open)."""
+        """The planning model: fingers welded at ``finger_pose`` (12 actuated values; default open) and
+        ``PhysicsConfig.planning()`` (10 ms steps) unless ``physics`` is given."""
         pose = np.zeros(len(names.HAND_ACTUATED)) if finger_pose is None else np.asarray(finger_pose, float)
         lo = np.array([r[0] for r in ACTUATED_RANGES] * 2)
         hi = np.array([r[1] for r in ACTUATED_RANGES] * 2)
         if pose.shape != lo.shape or np.any(pose < lo - 1e-9) or np.any(pose > hi + 1e-9):
             raise ValueError(f"finger_pose must be {lo.size} values within the finger ranges, got {pose.tolist()}")
+        kw.setdefault("physics", PhysicsConfig.planning())
         return cls(finger_pose=tuple(float(x) for x in pose), **kw)
 
 

@@ -371,6 +371,27 @@ def test_planning_model_welds_the_fingers() -> None:
         np.testing.assert_allclose(pd.subtree_com[pm.body(palm).id], fd.subtree_com[fm.body(palm).id], atol=1e-9)
 
 
+@pytest.mark.parametrize(("push", "bound_cm"), [(0.0, 0.5), (0.3, 2.0)])
+def test_planning_model_follows_the_full_model(push: float, bound_cm: float) -> None:
+    """10 ms steps with welded fingers against 5 ms with jointed ones: 0.8 s from the home pose under PD,
+    the pelvis given ``push`` m/s forward at the start; the pelvis paths stay within ``bound_cm``."""
+    full = scene.build(object="largebox", table=False, visual=False)
+    fm, fd = full.model, full.make_data()
+    plan = scene.build(robot=RobotConfig.planning(fd.qpos[list(names.HAND_ACTUATED_QPOS_INDEX)]),
+                       object="largebox", table=False, visual=False)
+    pm, pd = plan.model, plan.make_data()
+    assert (pm.opt.timestep, fm.opt.timestep) == (0.01, 0.005)
+    assert PhysicsConfig.planning().control_dt == PhysicsConfig().control_dt
+    pd.qpos[:] = np.r_[fd.qpos[:7], fd.qpos[list(names.BODY_QPOS_INDEX)], fd.qpos[-7:]]
+    fd.qvel[0] = pd.qvel[0] = push
+    worst = 0.0
+    for _ in range(40):
+        mujoco.mj_step(fm, fd, PhysicsConfig().substeps)
+        mujoco.mj_step(pm, pd, PhysicsConfig.planning().substeps)
+        worst = max(worst, float(np.linalg.norm(fd.qpos[:3] - pd.qpos[:3])))
+    assert worst * 100 < bound_cm
+
+
 def test_planning_model_keyframe_and_bad_input() -> None:
     plan = scene.build(robot=RobotConfig.planning(), object="largebox", table=False)
     d = plan.make_data()
