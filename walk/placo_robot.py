@@ -8,12 +8,22 @@ pelvis. Visual and collision elements are stripped (not needed; their mesh
 paths are relative). Joint limits are overwritten with the MJCF's so that the
 walk respects the ranges the simulation uses. The copy lives in a per-user
 cache folder, named by the digest of its content.
+
+placo's constructor writes two warnings straight to the process's stderr
+(file descriptor 2, from C++) for frames this robot does not have and the walk
+does not use (``left_hip_yaw`` for a leg-spacing measurement, the head and
+camera frames for ``camera_look_at``). They are captured and logged at DEBUG
+under this module's logger; anything else placo writes there is logged as a
+warning.
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
+import os
 import re
+import sys
 import tempfile
 import threading
 from collections.abc import Iterator
@@ -28,6 +38,14 @@ from models.kinematics import robot_model
 from models.robot import names
 
 __all__ = ["SOLE_OFFSET", "URDF_RELATIVE", "placo_urdf", "make_robot", "mjcf_joint_limits", "placo_session"]
+
+log = logging.getLogger(__name__)
+
+#: What placo's HumanoidRobot constructor prints for frames the G1 lacks and the walk never uses.
+_EXPECTED_PLACO_LINES = frozenset({
+    "WARNING: Can't find trunk frames in the model, can't measure leg spacing",
+    "WARNING: Can't find head frames in the model, camera_look_at won't work",
+})
 
 URDF_RELATIVE = "models/g1/g1_29dof.urdf"
 #: Sole frame offset (x, y, z) in metres from ``{side}_ankle_roll_link``.
@@ -74,7 +92,13 @@ def make_robot():
     """A fresh ``placo.HumanoidRobot`` with MJCF joint limits (not shared: it holds state)."""
     import placo
 
-    robot = placo.HumanoidRobot(str(placo_urdf()), placo.Flags.ignore_collisions)
+    with _stderr_lines() as printed:
+        robot = placo.HumanoidRobot(str(placo_urdf()), placo.Flags.ignore_collisions)
+    for line in printed:
+        if line in _EXPECTED_PLACO_LINES:
+            log.debug("placo: %s", line)
+        else:
+            log.warning("stderr while placo built the robot: %s", line)
     missing = [j for j in names.BODY_JOINTS if j not in set(robot.joint_names())]
     if missing:
         raise RuntimeError(f"{URDF_RELATIVE}: joints missing for placo: {missing}")
@@ -84,6 +108,30 @@ def make_robot():
 
 
 _PLACO_LOCK = threading.Lock()
+_STDERR_LOCK = threading.Lock()
+
+
+@contextmanager
+def _stderr_lines() -> Iterator[list[str]]:
+    """Capture what native code writes to file descriptor 2 inside the block; the list fills on exit.
+
+    The descriptor is swapped for the whole process for the duration (a constructor call), so output of
+    other threads in that window is captured too; it comes back through the caller's logging.
+    """
+    lines: list[str] = []
+    sys.stderr.flush()  # what Python code wrote before the block goes out as usual
+    with _STDERR_LOCK, tempfile.TemporaryFile(mode="w+b") as tmp:
+        saved = os.dup(2)
+        try:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield lines
+            finally:
+                os.dup2(saved, 2)
+        finally:
+            os.close(saved)
+        tmp.seek(0)
+        lines.extend(ln for ln in tmp.read().decode(errors="replace").splitlines() if ln.strip())
 
 
 @contextmanager

@@ -50,6 +50,18 @@ def test_placo_soles_match_the_mjcf():
     np.testing.assert_allclose(robot.get_T_world_right()[:3, 3], pos[0, 1], atol=1e-6)
 
 
+def test_placo_constructor_warnings_go_to_debug_logging_not_the_console(capfd, caplog):
+    import logging
+
+    with caplog.at_level(logging.DEBUG, logger="walk.placo_robot"):
+        make_robot()
+    assert "Can't find" not in capfd.readouterr().err
+    logged = [r for r in caplog.records if r.name == "walk.placo_robot"]
+    assert {r.levelno for r in logged} == {logging.DEBUG}
+    assert any("trunk frames" in r.getMessage() for r in logged)
+    assert any("head frames" in r.getMessage() for r in logged)
+
+
 def test_stratified_starts_are_seeded_spread_and_clear():
     target, obstacle = np.zeros(2), np.array([0.5, 0.0])
     a = stratified_starts(5, target, 0.0, obstacle, 0.3, seed=3)
