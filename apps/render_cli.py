@@ -193,31 +193,11 @@ def _trajectory(plan: Any, art: Any, stage: str, unit: str, episode: str | None,
         _fail(f"{art}: {e}")
 
 
-def render(
-    stage: Annotated[str, typer.Argument(help="stage: a reference stage (annotate, approach, ...) or export")],
-    unit: Annotated[str | None, typer.Option("--unit", help="unit (reference) or, for export, an episode")] = None,
-    out: Annotated[Path, typer.Option("--out", help="MP4 file to write")] = Path("render.mp4"),
-    fps: Annotated[float, typer.Option("--fps", help="video frame rate")] = 25.0,
-    width: Annotated[int, typer.Option("--width")] = 640,
-    height: Annotated[int, typer.Option("--height")] = 480,
-    seconds: Annotated[float | None, typer.Option("--seconds", help="clip length (default: all)")] = None,
-    start: Annotated[float, typer.Option("--start", help="clip start (s)")] = 0.0,
-    camera: Annotated[str, typer.Option("--camera", help="follow | fixed | a camera name of the model")] = "follow",
-    ghost: Annotated[bool, typer.Option("--ghost/--no-ghost", help="draw the reference as a translucent ghost")] = True,
-    forces: Annotated[bool, typer.Option("--forces/--no-forces", help="draw contact forces as arrows")] = True,
-    quality: QualityOpt = "auto",
-    dag: DagOpt = None,
-    profile: ProfileOpt = None,
-) -> None:
-    """Render a reference or a rollout episode to MP4 (H.264): robot, object, ghost, contact arrows."""
+def locate_trajectory(stage: str, unit: str | None, ghost: bool, dag: Path | None, profile: str | None) -> Any:
+    """The trajectory ``weave render`` / ``weave view`` show for ``stage`` and ``--unit`` (a reference unit
+    or, for a dataset stage, an episode), with the reference as ghost if asked; one-line errors otherwise."""
     from pipeline.report import find_artifact
-    from viz import video as rv  # first: selects the GL backend before mujoco is imported
 
-    try:
-        import imageio  # noqa: F401
-        import imageio_ffmpeg  # noqa: F401
-    except ImportError as e:
-        _fail(f"MP4 writing needs imageio and imageio-ffmpeg ({e}): pip install imageio imageio-ffmpeg")
     plan = _plan(dag, profile)
     try:
         sp = plan.stage(stage)
@@ -237,7 +217,34 @@ def render(
         _fail(state)
     if state == "stale":
         typer.echo(f"note: {stage}/{art.unit} is stale (showing {art.key[:12]}); `weave run` refreshes it", err=True)
-    traj = _trajectory(plan, art, stage, unit, episode, ghost)
+    return _trajectory(plan, art, stage, unit, episode, ghost)
+
+
+def render(
+    stage: Annotated[str, typer.Argument(help="stage: a reference stage (annotate, approach, ...) or export")],
+    unit: Annotated[str | None, typer.Option("--unit", help="unit (reference) or, for export, an episode")] = None,
+    out: Annotated[Path, typer.Option("--out", help="MP4 file to write")] = Path("render.mp4"),
+    fps: Annotated[float, typer.Option("--fps", help="video frame rate")] = 25.0,
+    width: Annotated[int, typer.Option("--width")] = 640,
+    height: Annotated[int, typer.Option("--height")] = 480,
+    seconds: Annotated[float | None, typer.Option("--seconds", help="clip length (default: all)")] = None,
+    start: Annotated[float, typer.Option("--start", help="clip start (s)")] = 0.0,
+    camera: Annotated[str, typer.Option("--camera", help="follow | fixed | a camera name of the model")] = "follow",
+    ghost: Annotated[bool, typer.Option("--ghost/--no-ghost", help="draw the reference as a translucent ghost")] = True,
+    forces: Annotated[bool, typer.Option("--forces/--no-forces", help="draw contact forces as arrows")] = True,
+    quality: QualityOpt = "auto",
+    dag: DagOpt = None,
+    profile: ProfileOpt = None,
+) -> None:
+    """Render a reference or a rollout episode to MP4 (H.264): robot, object, ghost, contact arrows."""
+    from viz import video as rv  # first: selects the GL backend before mujoco is imported
+
+    try:
+        import imageio  # noqa: F401
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError as e:
+        _fail(f"MP4 writing needs imageio and imageio-ffmpeg ({e}): pip install imageio imageio-ffmpeg")
+    traj = locate_trajectory(stage, unit, ghost, dag, profile)
     try:
         stats = rv.render_video(traj, out, fps=fps, width=width, height=height, seconds=seconds, start_s=start,
                                 camera=camera, ghost=ghost, forces=forces, quality=quality)

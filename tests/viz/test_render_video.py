@@ -69,6 +69,7 @@ from typer.testing import CliRunner
 
 from pipeline.plan import build_plan
 from apps.render_cli import RolloutClips, render, report
+from apps.view_cli import view
 from models.robot import names
 from models.robot.g1 import home_qpos
 from schemas.export import Rollouts
@@ -123,7 +124,7 @@ w.commit({"key": exp_key, "stage": "export", "unit": "all", "inputs": {"annotate
 
 app = typer.Typer()
 app.command("render")(render)
-app.command("noop")(lambda: None)
+app.command("view")(view)
 runner = CliRunner()
 small = ["--fps", "20", "--width", "160", "--height", "120", "--dag", str(dag)]
 res = {}
@@ -132,7 +133,8 @@ r1 = runner.invoke(app, ["render", "annotate", "--unit", "ref_a", "--out", str(r
 r2 = runner.invoke(app, ["render", "export", "--unit", "ref_a__r0", "--out", str(root / "ep.mp4"), *small])
 r3 = runner.invoke(app, ["render", "export", "--unit", "nope", "--out", str(root / "x.mp4"), *small])
 res["cli_s"] = time.perf_counter() - t0
-for k, r in (("reference", r1), ("episode", r2), ("bad_episode", r3)):
+r4 = runner.invoke(app, ["view", "export", "--unit", "ref_a__r0", "--out", str(root / "ep.rrd"), "--dag", str(dag)])
+for k, r in (("reference", r1), ("episode", r2), ("bad_episode", r3), ("view", r4)):
     res[k] = {"code": r.exit_code, "output": r.output + (repr(r.exception) if r.exit_code and r.exception else "")}
 
 t0 = time.perf_counter()
@@ -176,6 +178,20 @@ def _frames(path: Path) -> tuple[int, tuple[int, ...], str]:
     return len(frames), frames[0].shape, codec
 
 
+def _rrd_entities(path: Path) -> tuple[dict[str, int], set[str]]:
+    """Rows on the ``frame`` timeline per entity, and the entities with static data, of a Rerun recording."""
+    import rerun.chunk as rc
+
+    rows: dict[str, int] = {}
+    static: set[str] = set()
+    for c in rc.RrdReader(path).stream():
+        if c.is_static:
+            static.add(c.entity_path)
+        elif "frame" in c.timeline_names:
+            rows[c.entity_path] = rows.get(c.entity_path, 0) + c.num_rows
+    return rows, static
+
+
 def test_render_reference_and_rollout(tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     pkg = tmp_path / "fakestages"
@@ -215,6 +231,16 @@ def test_render_reference_and_rollout(tmp_path):
     assert img.std() > 5.0  # not a blank frame
 
     assert res["bad_episode"]["code"] == 2 and "no episode 'nope'" in res["bad_episode"]["output"]
+    # `weave view`: the same episode as a Rerun recording, read back with the Rerun SDK
+    assert res["view"]["code"] == 0, res["view"]["output"]
+    rows, static = _rrd_entities(tmp_path / "ep.rrd")
+    robot = {e for e in static if e.startswith("/world/robot/")}
+    ghost = {e for e in static if e.startswith("/world/ghost/")}
+    obj = {e for e in static if e.startswith("/world/object/object/")}
+    assert len(robot) > 40 and obj and len(ghost) == len(robot) + len(obj)  # the ghost carries its object too
+    frames = {rows[e] for e in robot | ghost | obj}
+    assert len(frames) == 1 and frames.pop() == rows["/scalars/pelvis_error_m"] > 1
+    assert rows["/scalars/contact_force_n/left"] == rows["/scalars/pelvis_error_m"]
 
     clip = res["clip"]
     assert clip["mime"] == "video/mp4" and clip["poster"] > 0 and "ghost: reference" in clip["caption"]
