@@ -13,12 +13,9 @@ from __future__ import annotations
 
 import logging
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 from pipeline.stage import Inputs, Metrics, StageError, StageParams
 from pipeline.store import ArtifactWriter
@@ -67,7 +64,8 @@ def plot_library(objs: pd.DataFrame, path) -> None:
     """Bar plot: per-object reference counts (left) and durations in minutes (right), by split."""
     names_ = sorted(objs.object.unique())
     x = np.arange(len(names_))
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig = Figure(figsize=(9, 3.6))
+    axes = fig.subplots(1, 2)
     for ax, col, scale, label in ((axes[0], "references", 1.0, "references"),
                                   (axes[1], "hours", 60.0, "duration (min)")):
         for j, split in enumerate(SPLITS):
@@ -80,7 +78,6 @@ def plot_library(objs: pd.DataFrame, path) -> None:
     fig.suptitle("Reference library: per-object references by split")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:

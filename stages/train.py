@@ -31,12 +31,9 @@ import shutil
 import time
 from typing import Literal
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 from pydantic import Field
 
 from env.config import EnvConfig, RandomizationConfig
@@ -152,7 +149,8 @@ def policy_metadata(env: TrackingEnv) -> dict:
 
 def plot_curves(curves: pd.DataFrame, path, title: str = "PPO training") -> None:
     """Mean reward per step, mean episode length and KL / learning rate against iteration."""
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    fig = Figure(figsize=(12, 3.4))
+    axes = fig.subplots(1, 3)
     it = curves["iteration"]
     for ax, col, label in ((axes[0], "mean_reward", "mean reward / step"),
                            (axes[1], "episode_length", "episode length (steps)")):
@@ -175,7 +173,6 @@ def plot_curves(curves: pd.DataFrame, path, title: str = "PPO training") -> None
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def iteration_seconds(curves: pd.DataFrame) -> dict[str, float]:

@@ -11,10 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from models import objects
@@ -30,13 +28,14 @@ def _rect(x: float, y: float, yaw: float, lx: float = 0.19, ly: float = 0.07) ->
 
 
 def plot_approaches(items: Sequence[Mapping], object_name: str, object_pose: np.ndarray, path, title: str = "") -> None:
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    fig = Figure(figsize=(6.5, 6.5))
+    ax = fig.subplots()
     obj = objects.get(object_name)
     b = np.asarray(obj.bounds).reshape(2, 3)
     corners = np.array([[b[i, 0], b[j, 1], 0.0] for i, j in ((0, 0), (1, 0), (1, 1), (0, 1))])
     foot = quat_rotate(np.asarray(object_pose[3:7])[None], corners)[:, :2] + object_pose[:2]
     ax.add_patch(Polygon(foot, closed=True, color="0.5", alpha=0.6, label=f"object ({object_name})"))
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, it in enumerate(items):
         c = colors[k % len(colors)]
         p = np.asarray(it["path"])
@@ -53,4 +52,3 @@ def plot_approaches(items: Sequence[Mapping], object_name: str, object_pose: np.
     ax.autoscale_view()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
