@@ -16,7 +16,9 @@ fps) and ``time`` (seconds)):
   force is nonzero);
 * ``scalars/contact_force_n/<side>``: the summed force magnitude on each
   hand's links (N); ``scalars/pelvis_error_m``: the pelvis's distance from the
-  ghost's (m), when there is a ghost.
+  ghost's (m), when there is a ghost; ``scalars/contact_label/<link>``: the
+  reference's per-link contact label in {-1, 0, 1}, when the trajectory carries
+  them (references, plans, episodes).
 """
 
 from __future__ import annotations
@@ -150,6 +152,10 @@ def write_recording(traj: Trajectory, out: str | Path, *, ghost: bool = True, fo
         err = np.linalg.norm(traj.robot_qpos[:, :3] - traj.ghost_qpos[g_idx, :3], axis=1)
         rec.send_columns("scalars/pelvis_error_m", indexes=[frame_col, time_col],
                          columns=rr.Scalars.columns(scalars=err))
+    if traj.contact_label is not None:
+        for k, link in enumerate(traj.label_links):
+            rec.send_columns(f"scalars/contact_label/{link}", indexes=[frame_col, time_col],
+                             columns=rr.Scalars.columns(scalars=traj.contact_label[:, k].astype(np.float64)))
     has_forces = forces and traj.contact_force is not None and traj.hand_link_pos is not None
     if has_forces:
         assert traj.contact_force is not None and traj.hand_link_pos is not None

@@ -47,6 +47,8 @@ class Trajectory:
     ghost_qpos: NDArray[np.float64] | None = None
     ghost_object_pose: NDArray[np.float64] | None = None
     title: str = ""
+    contact_label: NDArray[np.int8] | None = None
+    label_links: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.robot_qpos = np.asarray(self.robot_qpos, np.float64)
@@ -67,6 +69,11 @@ class Trajectory:
                 if v.shape != (f, nh, 3):
                     raise ValueError(f"{k} has shape {v.shape}, want ({f}, {nh}, 3)")
                 setattr(self, k, v)
+        if self.contact_label is not None:
+            self.contact_label = np.asarray(self.contact_label, np.int8)
+            if self.contact_label.shape != (f, len(self.label_links)):
+                raise ValueError(f"contact_label has shape {self.contact_label.shape}, want ({f}, "
+                                 f"{len(self.label_links)}) (label_links)")
         if self.ghost_qpos is not None:
             self.ghost_qpos = np.asarray(self.ghost_qpos, np.float64)
             if self.ghost_qpos.ndim != 2 or self.ghost_qpos.shape[1] != names.NQ_ROBOT:
@@ -111,8 +118,20 @@ def reference_trajectory(ref: BodyTrajectory, *, title: str = "") -> Trajectory:
     if fq.shape != (len(q), len(names.HAND_JOINTS)):
         raise ValueError(f"finger_qpos has shape {fq.shape}, want ({len(q)}, {len(names.HAND_JOINTS)})")
     obj = None if ref.object_pose is None else np.asarray(ref.object_pose, np.float64)
+    labels, links = _labels(ref, len(q))
     return Trajectory(robot_qpos=full_qpos(q, fq), object_pose=obj, fps=float(ref.fps or 0.0),
-                      object_name=ref.object, title=title)
+                      object_name=ref.object, title=title, contact_label=labels, label_links=links)
+
+
+def _labels(ref: Any, frames: int) -> tuple[NDArray[np.int8] | None, tuple[str, ...]]:
+    """A reference's per-link contact labels for its first ``frames`` frames (None where it has none)."""
+    labels, links = getattr(ref, "contact_label", None), tuple(getattr(ref, "links", ()) or ())
+    if labels is None or not links:
+        return None, ()
+    labels = np.asarray(labels, np.int8)
+    if len(labels) < frames or labels.shape[1:] != (len(links),):
+        return None, ()
+    return labels[:frames], links
 
 
 def plan_trajectory(plan: Plan, *, title: str = "") -> Trajectory:
@@ -124,9 +143,11 @@ def plan_trajectory(plan: Plan, *, title: str = "") -> Trajectory:
     """
     q = full_qpos(np.asarray(plan.exec_qpos, np.float64), np.asarray(plan.exec_finger_qpos, np.float64))
     hand = RobotKinematics(links=names.HAND_CONTACT_LINKS, sites=())(q).link_pos
+    labels, links = _labels(plan, len(q))
     traj = Trajectory(robot_qpos=q, object_pose=np.asarray(plan.exec_object_pose, np.float64),
                       fps=float(plan.fps or 0.0), object_name=plan.object,
-                      contact_force=np.asarray(plan.contact_force, np.float64), hand_link_pos=hand, title=title)
+                      contact_force=np.asarray(plan.contact_force, np.float64), hand_link_pos=hand, title=title,
+                      contact_label=labels, label_links=links)
     return traj.with_ghost(reference_trajectory(plan))
 
 
@@ -150,9 +171,12 @@ def episode_trajectory(art: ArtifactSource, episode: str | Mapping[str, Any], *,
         row = dict(episode)
     fps = float(Rollouts.read(art, only=()).fps)
     ep = Rollouts.read_episode(art, int(row["start"]), int(row["stop"]))
+    labels = np.asarray(ep.ref_contact_label)
+    ok = labels.shape == (len(ep.robot_qpos), len(names.TRACKED_LINKS))
     traj = Trajectory(robot_qpos=ep.robot_qpos, object_pose=ep.object_pose, fps=fps, object_name=row.get("object"),
                       contact_force=ep.contact_force, hand_link_pos=ep.hand_link_pos,
-                      title=str(row.get("episode", "")))
+                      title=str(row.get("episode", "")), contact_label=labels if ok else None,
+                      label_links=tuple(names.TRACKED_LINKS) if ok else ())
     return traj.with_ghost(reference)
 
 

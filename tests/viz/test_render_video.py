@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from models.robot import names
+
 REPO = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.skipif(
@@ -110,7 +112,8 @@ plan = build_plan(dag).settle_dataset_keys()
 exp_key = plan.stage("export").keys["all"]
 w = store.writer("export", "all", exp_key)
 frames = {k: z((F, 1)) for k in Rollouts.frame_fields()}
-frames.update(robot_qpos=robot, object_pose=obj, contact_force=force, hand_link_pos=anchors)
+frames.update(robot_qpos=robot, object_pose=obj, contact_force=force, hand_link_pos=anchors,
+              ref_contact_label=np.ones((F, nl), np.int8))
 episodes = pd.DataFrame({"episode": ["ref_a__r0"], "reference": ["ref_a"], "clip": ["ref_a"], "object": ["smallbox"],
                          "split": ["train"], "rollout": [0], "seed": [0], "randomized": [False], "start": [0],
                          "stop": [F], "frames": [F], "duration_s": [(F - 1) / fps], "success": [True],
@@ -241,6 +244,8 @@ def test_render_reference_and_rollout(tmp_path):
     frames = {rows[e] for e in robot | ghost | obj}
     assert len(frames) == 1 and frames.pop() == rows["/scalars/pelvis_error_m"] > 1
     assert rows["/scalars/contact_force_n/left"] == rows["/scalars/pelvis_error_m"]
+    labels = {e: n for e, n in rows.items() if e.startswith("/scalars/contact_label/")}
+    assert len(labels) == len(names.TRACKED_LINKS) and set(labels.values()) == {rows["/scalars/pelvis_error_m"]}
 
     clip = res["clip"]
     assert clip["mime"] == "video/mp4" and clip["poster"] > 0 and "ghost: reference" in clip["caption"]
