@@ -12,7 +12,7 @@ fps) and ``time`` (seconds)):
   reference (``ghost_qpos`` / ``ghost_object_pose``; frame ``i`` shows the
   ghost's frame ``min(i, G - 1)``, as the video does);
 * ``world/contact_forces``: one arrow per hand link from its position,
-  ``FORCE_SCALE`` m per N of the measured contact force (frames where any
+  ``FORCE_SCALE_M_PER_N`` m per N of the measured contact force (frames where any
   force is nonzero);
 * ``scalars/contact_force_n/<side>``: the summed force magnitude on each
   hand's links (N); ``scalars/pelvis_error_m``: the pelvis's distance from the
@@ -33,12 +33,10 @@ from numpy.typing import NDArray
 
 from models import scene as scene_mod
 from models.robot import names
-from viz.trajectory import Trajectory
+from viz.trajectory import FORCE_SCALE_M_PER_N, GHOST_RGBA, Trajectory
 
-__all__ = ["FORCE_SCALE", "GHOST_RGBA", "RecordingStats", "write_recording"]
+__all__ = ["RecordingStats", "write_recording"]
 
-FORCE_SCALE = 0.01  # m of arrow per N of contact force, as in the videos
-GHOST_RGBA = (0.35, 0.65, 1.0, 0.28)
 _SHOWN_GROUPS = (0, 1, 2)
 
 
@@ -168,7 +166,7 @@ def write_recording(traj: Trajectory, out: str | Path, *, ghost: bool = True, fo
             rec.set_time("frame", sequence=int(i))
             rec.set_time("time", duration=float(i) / traj.fps)
             rec.log("world/contact_forces", rr.Arrows3D(origins=traj.hand_link_pos[i],
-                                                        vectors=traj.contact_force[i] * FORCE_SCALE))
+                                                        vectors=traj.contact_force[i] * FORCE_SCALE_M_PER_N))
     rec.flush()
     rec.disconnect()
     n_obj = sum(is_object.values())

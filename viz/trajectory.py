@@ -28,10 +28,14 @@ from schemas.export import Rollouts  # noqa: E402
 from schemas.plan import Plan  # noqa: E402
 from schemas.trajectory import BodyTrajectory  # noqa: E402
 
-__all__ = ["Trajectory", "reference_trajectory", "plan_trajectory", "episode_trajectory", "frame_indices",
+__all__ = ["FORCE_SCALE_M_PER_N", "GHOST_RGBA", "Trajectory",
+           "reference_trajectory", "plan_trajectory", "episode_trajectory", "frame_indices",
            "follow_camera"]
 
 log = logging.getLogger(__name__)
+
+FORCE_SCALE_M_PER_N = 0.01  # contact-force arrow length per newton, in videos and recordings
+GHOST_RGBA = (0.35, 0.65, 1.0, 0.28)  # tint of the reference ghost (alpha < 1: translucent)
 
 
 @dataclass

@@ -61,6 +61,8 @@ ensure_gl()  # importing this module means rendering: choose GL before models.ro
 from models.robot import names  # noqa: E402
 from viz.encode import encode_image, encode_mp4, write_mp4  # noqa: E402
 from viz.trajectory import (  # noqa: E402
+    FORCE_SCALE_M_PER_N,
+    GHOST_RGBA,
     Trajectory,
     episode_trajectory,
     follow_camera,
@@ -94,11 +96,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-FORCE_SCALE_M_PER_N = 0.01  # arrow length per newton
 FORCE_MAX_LEN_M = 0.25
 FORCE_MIN_N = 0.5
 FORCE_RGBA = (0.95, 0.15, 0.1, 1.0)
-GHOST_RGBA = (0.35, 0.65, 1.0, 0.28)  # tint of the reference ghost (alpha < 1: transparent pass)
 #: the free camera of videos: whole body and object in view; ``lookat`` x, y follow the clip
 VIDEO_CAMERA = CameraConfig(lookat=(0.0, 0.0, 0.6), distance=3.2, azimuth=145.0, elevation=-22.0)
 
