@@ -8,7 +8,7 @@ follow ``joint_names`` (the robot's qpos order), actuator columns
 ``actuators``, tracked links ``links``, hand contact links ``hand_links``.
 Table ``episodes``: one row per episode (its rows ``start:stop``, reference,
 object, split, rollout, seed, success, progress, termination, errors).
-Files: ``DATACARD.md`` and ``lerobot/`` (the same episodes in the LeRobot v2.1
+Files: ``DATACARD.md`` and ``lerobot/`` (the same episodes in the LeRobot v3.0
 layout, `schemas.lerobot`).
 """
 
@@ -82,7 +82,7 @@ class Rollouts(Schema):
 
     episodes: Any = table(EPISODE_COLUMNS, doc="one row per episode; error columns follow")
     datacard: Any = file("DATACARD.md", doc="counts, hours, per-object table, fields, provenance")
-    lerobot: Any = file("lerobot", doc="the episodes in the LeRobot v2.1 layout (a folder)")
+    lerobot: Any = file("lerobot", doc="the episodes in the LeRobot v3.0 layout (a folder)")
 
     fps: float = attr(doc="control rate (Hz)")
     joint_names: list = attr([], doc="robot joints (qpos order)")

@@ -1,23 +1,27 @@
-"""Episodes in the LeRobot dataset layout (v2.1: one Parquet file per episode), the ``lerobot/`` folder of ``export``.
+"""Episodes in the LeRobot v3.0 dataset layout (the one LeRobot >= 0.4 reads), the ``lerobot/`` folder of ``export``.
 
 Layout under ``root``::
 
-    meta/info.json              codebase_version "v2.1", fps, features, counts, paths
-    meta/episodes.jsonl         {"episode_index", "tasks", "length", "weave_episode"} per line
-    meta/episodes_stats.jsonl   {"episode_index", "stats": {feature: {min, max, mean, std, count}}}
-    meta/tasks.jsonl            {"task_index", "task"}
-    meta/stats.json             dataset-wide {feature: {min, max, mean, std, count}}
-    data/chunk-000/episode_000000.parquet
+    meta/info.json                          codebase_version "v3.0", fps, features, counts, path templates
+    meta/tasks.parquet                      index: task string; column task_index
+    meta/episodes/chunk-000/file-000.parquet  one row per episode: episode_index, tasks, length,
+                                            data/chunk_index, data/file_index, dataset_from_index,
+                                            dataset_to_index, stats/<feature>/<stat>,
+                                            meta/episodes/chunk_index, meta/episodes/file_index,
+                                            weave_episode, weave_source
+    meta/stats.json                         dataset-wide {feature: {min, max, mean, std, count, q01..q99}}
+    data/chunk-000/file-000.parquet         the frames of consecutive episodes; a new file when one passes
+                                            ``DATA_FILE_SIZE_MB``, a new chunk after ``CHUNKS_SIZE`` files
 
 Features per frame (`FEATURE_KEYS`): ``observation.state`` (robot qpos + qvel),
 ``observation.object`` (object pose + velocity, 13), ``observation.contact``
 (hand-link contact flags), ``observation.contact_force`` (their force
 magnitudes, N), ``action`` (PD targets, rad), ``reference.contact_label`` (per
 tracked link), plus the LeRobot bookkeeping columns ``timestamp`` (s),
-``frame_index``, ``episode_index``, ``index``, ``task_index``. No videos.
-LeRobot ≥ 0.4 reads the v3.0 layout and converts v2.1 datasets with its
-``convert_dataset_v21_to_v30`` script; the ``lerobot`` wheel cannot be
-installed next to this project's torch pin, so the layout is checked by a test.
+``frame_index``, ``episode_index``, ``index``, ``task_index``. Vector features
+are Arrow fixed-size lists, as LeRobot's own writer stores them. No videos.
+The folder is loaded by LeRobot's ``LeRobotDataset`` in a test
+(``tests/stages/test_lerobot_loader.py``, in ``.venv-lerobot``).
 """
 
 from __future__ import annotations
@@ -29,16 +33,24 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from schemas.export import EpisodeFrames
 
-__all__ = ["write_lerobot", "features", "FEATURE_KEYS", "CHUNKS_SIZE", "CODEBASE_VERSION", "DATA_PATH"]
+__all__ = ["write_lerobot", "features", "FEATURE_KEYS", "CHUNKS_SIZE", "CODEBASE_VERSION", "DATA_PATH",
+           "EPISODES_PATH", "TASKS_PATH", "QUANTILES"]
 
-CODEBASE_VERSION = "v2.1"
-CHUNKS_SIZE = 1000
-DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
+CODEBASE_VERSION = "v3.0"
+CHUNKS_SIZE = 1000  # files per chunk folder
+DATA_FILE_SIZE_MB = 100  # a data file is closed once it holds this much (LeRobot's default)
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+TASKS_PATH = "meta/tasks.parquet"
+QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 FEATURE_KEYS = ("observation.state", "observation.object", "observation.contact", "observation.contact_force",
                 "action", "reference.contact_label", "timestamp", "frame_index", "episode_index", "index", "task_index")
+_ARROW = {"float32": pa.float32(), "int8": pa.int8(), "int64": pa.int64()}
 
 
 def _state_names(joints: Sequence[str]) -> list[str]:
@@ -79,52 +91,114 @@ def _columns(ep: EpisodeFrames) -> dict[str, np.ndarray]:
     }
 
 
-def _stats(x: np.ndarray) -> dict[str, list | int]:
+def _stats(x: np.ndarray) -> dict[str, list]:
+    """Per-dimension statistics of ``x`` (frames first), LeRobot's keys; quantiles exact (linear interpolation)."""
     x = x.reshape(len(x), -1).astype(np.float64)
-    return {"min": x.min(0).tolist(), "max": x.max(0).tolist(), "mean": x.mean(0).tolist(),
-            "std": x.std(0).tolist(), "count": [int(len(x))]}
+    out: dict[str, list] = {"min": x.min(0).tolist(), "max": x.max(0).tolist(), "mean": x.mean(0).tolist(),
+                            "std": x.std(0).tolist(), "count": [int(len(x))]}
+    for q, v in zip(QUANTILES, np.quantile(x, QUANTILES, axis=0), strict=True):
+        out[f"q{round(q * 100):02d}"] = v.tolist()
+    return out
+
+
+def _schema(feature_table: dict[str, dict[str, Any]]) -> pa.Schema:
+    """Arrow schema of the data files: scalars for shape ``[1]``, fixed-size lists otherwise."""
+    def arrow(spec: dict[str, Any]) -> pa.DataType:
+        t = _ARROW[spec["dtype"]]
+        return t if spec["shape"] == [1] else pa.list_(t, spec["shape"][0])
+    return pa.schema([pa.field(k, arrow(spec)) for k, spec in feature_table.items()])
+
+
+def _table(cols: dict[str, np.ndarray], schema: pa.Schema) -> pa.Table:
+    """Arrow table of one episode's frames (``cols[name]``: (F,) or (F, D)) in ``schema``."""
+    arrays = []
+    for f in schema:
+        if pa.types.is_fixed_size_list(f.type):
+            v = np.asarray(cols[f.name]).astype(f.type.value_type.to_pandas_dtype())
+            arrays.append(pa.FixedSizeListArray.from_arrays(pa.array(v.reshape(-1)), f.type.list_size))
+        else:
+            arrays.append(pa.array(np.asarray(cols[f.name]).astype(f.type.to_pandas_dtype()), type=f.type))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+class _DataFiles:
+    """Appends episodes to ``data/chunk-CCC/file-FFF.parquet``, rolling to the next file past the size limit."""
+
+    def __init__(self, root: Path, schema: pa.Schema):
+        self.root, self.schema = root, schema
+        self.chunk = self.file = 0
+        self.writer: pq.ParquetWriter | None = None
+        self.bytes = 0
+
+    def append(self, table: pa.Table) -> tuple[int, int]:
+        if self.writer is not None and self.bytes + table.nbytes > DATA_FILE_SIZE_MB * 1024 * 1024:
+            self.close()
+            self.file += 1
+            if self.file == CHUNKS_SIZE:
+                self.chunk, self.file = self.chunk + 1, 0
+        if self.writer is None:
+            path = self.root / DATA_PATH.format(chunk_index=self.chunk, file_index=self.file)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self.writer, self.bytes = pq.ParquetWriter(path, self.schema), 0
+        self.writer.write_table(table)
+        self.bytes += table.nbytes
+        return self.chunk, self.file
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
 
 
 def write_lerobot(root: Path, episodes: Sequence[EpisodeFrames], index: pd.DataFrame, fps: float,
                   feature_table: dict[str, dict[str, Any]]) -> Path:
     """Write ``episodes`` under ``root``; ``index`` is the ``export`` episodes table in the same order (its
-    ``episode`` and ``object`` columns name each episode and its task), ``feature_table`` from `features`."""
+    ``episode``, ``source`` and ``object`` columns name each episode, its origin and its task),
+    ``feature_table`` from `features`."""
     root = Path(root)
     (root / "meta").mkdir(parents=True, exist_ok=True)
     objects = [str(o) for o in index["object"]] if len(index) else []
     tasks = sorted({f"carry the {o}" for o in objects}) or ["track the reference"]
     task_id = {t: i for i, t in enumerate(tasks)}
-    ep_lines: list[dict] = []
-    stat_lines: list[dict] = []
-    all_cols: dict[str, list[np.ndarray]] = {k: [] for k in FEATURE_KEYS if "." in k or k == "action"}
+    schema = _schema(feature_table)
+    data = _DataFiles(root, schema)
+    rows: list[dict[str, Any]] = []
+    all_cols: dict[str, list[np.ndarray]] = {k: [] for k in feature_table}
     g = 0
-    for i, ep in enumerate(episodes):
-        cols = _columns(ep)
-        n = len(cols["action"])
-        task = f"carry the {objects[i]}"
-        frame = {k: list(v) for k, v in cols.items()}
-        frame.update(timestamp=(np.arange(n) / fps).astype(np.float32), frame_index=np.arange(n),
-                     episode_index=np.full(n, i), index=np.arange(g, g + n), task_index=np.full(n, task_id[task]))
-        path = root / DATA_PATH.format(episode_chunk=i // CHUNKS_SIZE, episode_index=i)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        pd.DataFrame(frame).to_parquet(path, index=False)
-        ep_lines.append({"episode_index": i, "tasks": [task], "length": n, "weave_episode": index["episode"].iloc[i]})
-        stat_lines.append({"episode_index": i, "stats": {k: _stats(v) for k, v in cols.items()}})
-        for k, v in cols.items():
-            all_cols[k].append(v)
-        g += n
+    try:
+        for i, ep in enumerate(episodes):
+            cols = _columns(ep)
+            n = len(cols["action"])
+            task = f"carry the {objects[i]}"
+            cols.update(timestamp=(np.arange(n) / fps).astype(np.float32), frame_index=np.arange(n),
+                        episode_index=np.full(n, i), index=np.arange(g, g + n),
+                        task_index=np.full(n, task_id[task]))
+            chunk, file = data.append(_table(cols, schema))
+            row: dict[str, Any] = {"episode_index": i, "tasks": [task], "length": n, "data/chunk_index": chunk,
+                                   "data/file_index": file, "dataset_from_index": g, "dataset_to_index": g + n}
+            for k in feature_table:
+                for s, v in _stats(cols[k]).items():
+                    row[f"stats/{k}/{s}"] = v
+                all_cols[k].append(cols[k])
+            row.update({"meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
+                        "weave_episode": str(index["episode"].iloc[i]), "weave_source": str(index["source"].iloc[i])})
+            rows.append(row)
+            g += n
+    finally:
+        data.close()
+    ep_path = root / EPISODES_PATH.format(chunk_index=0, file_index=0)
+    ep_path.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_parquet(ep_path, index=False)
+    pd.DataFrame({"task_index": list(task_id.values())}, index=pd.Index(tasks, name=None)).to_parquet(root / TASKS_PATH)
     info = {
-        "codebase_version": CODEBASE_VERSION, "robot_type": "unitree_g1_inspire", "fps": fps,
-        "total_episodes": len(episodes), "total_frames": g, "total_tasks": len(tasks), "total_videos": 0,
-        "total_chunks": (len(episodes) + CHUNKS_SIZE - 1) // CHUNKS_SIZE, "chunks_size": CHUNKS_SIZE,
+        "codebase_version": CODEBASE_VERSION, "robot_type": "unitree_g1_inspire", "total_episodes": len(episodes),
+        "total_frames": g, "total_tasks": len(tasks), "chunks_size": CHUNKS_SIZE,
+        "data_files_size_in_mb": DATA_FILE_SIZE_MB, "video_files_size_in_mb": 200,
+        "fps": int(fps) if float(fps).is_integer() else fps,
         "splits": {"train": f"0:{len(episodes)}"}, "data_path": DATA_PATH, "video_path": None,
         "features": feature_table,
     }
     (root / "meta" / "info.json").write_text(json.dumps(info, indent=2))
-    (root / "meta" / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in ep_lines))
-    (root / "meta" / "episodes_stats.jsonl").write_text("".join(json.dumps(x) + "\n" for x in stat_lines))
-    (root / "meta" / "tasks.jsonl").write_text("".join(json.dumps({"task_index": i, "task": t}) + "\n"
-                                                       for i, t in enumerate(tasks)))
     stats = {k: _stats(np.concatenate(v)) for k, v in all_cols.items() if v}
-    (root / "meta" / "stats.json").write_text(json.dumps(stats))
+    (root / "meta" / "stats.json").write_text(json.dumps(stats, indent=2))
     return root

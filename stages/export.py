@@ -35,10 +35,9 @@ seed, randomized, start, stop, frames, duration_s, success, progress,
 termination, policy_key, and the clip-balanced tracking errors of the episode.
 Also ``DATACARD.md`` (counts, hours, per-object table, the fields with units
 and frames, the exact DAG keys) and ``lerobot/``: the same episodes in the
-LeRobot v2.1 dataset layout (`schemas.lerobot`: ``data/chunk-000/episode_NNNNNN.parquet``,
-``meta/info.json``, ``meta/episodes.jsonl``, ``meta/episodes_stats.jsonl``,
-``meta/tasks.jsonl``, ``meta/stats.json``; ``observation.state`` = robot qpos +
-qvel, ``action`` = joint targets).
+LeRobot v3.0 dataset layout (`schemas.lerobot`: ``data/chunk-000/file-000.parquet``,
+``meta/info.json``, ``meta/tasks.parquet``, ``meta/episodes/chunk-000/file-000.parquet``,
+``meta/stats.json``; ``observation.state`` = robot qpos + qvel, ``action`` = joint targets).
 """
 
 from __future__ import annotations

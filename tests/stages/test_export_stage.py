@@ -1,12 +1,14 @@
-"""Stage `export`: ragged Zarr episodes, the Parquet index, the data card and the LeRobot v2.1 layout."""
+"""Stage `export`: ragged Zarr episodes, the Parquet index, the data card and the LeRobot v3.0 folder (read by
+LeRobot's own loader and lerobot-doctor from ``.venv-lerobot``)."""
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 from standing_store import standing_store, train_tiny
 
@@ -14,9 +16,14 @@ from models.kinematics import RobotKinematics
 from models.robot import names
 from pipeline.local import run_unit
 from pipeline.stage import UnitPlan
+from schemas import lerobot
 from schemas.export import Rollouts
 from schemas.lerobot import FEATURE_KEYS, features
 from stages import export
+
+ROOT = Path(__file__).resolve().parents[2]
+LEROBOT_PYTHON = Path(os.environ.get("WEAVE_LEROBOT_PYTHON", ROOT / ".venv-lerobot/bin/python"))
+PROBE = Path(__file__).with_name("lerobot_probe.py")
 
 
 @pytest.fixture(scope="module")
@@ -76,32 +83,80 @@ def test_datacard(exported):
         assert a.key in card
 
 
-def test_lerobot_v21_schema(exported):
+def _run_lerobot(cmd: list[str], home: Path) -> dict:
+    """Run a program of ``.venv-lerobot`` (created by ``make test``) offline; its JSON output."""
+    if not LEROBOT_PYTHON.exists():
+        pytest.fail(f"{LEROBOT_PYTHON} missing: `make test` creates .venv-lerobot (LeRobot's own loader)")
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(home)}
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return json.loads(res.stdout)
+
+
+def _load_with_lerobot(root: Path, frames: list[int], home: Path) -> dict:
+    """What ``LeRobotDataset`` sees in ``root`` (``lerobot_probe.py``), with the frames at global ``frames``."""
+    return _run_lerobot([str(LEROBOT_PYTHON), str(PROBE), str(root), *map(str, frames)], home)
+
+
+def test_lerobot_dataset_loads_it(exported, tmp_path):
+    """LeRobot's own ``LeRobotDataset`` (lerobot-dataset 0.4.4) reads the v3.0 folder: counts, shapes, frames."""
     art, _, _ = exported
     root = Path(art.file("lerobot"))
+    ds = Rollouts.read(art)
+    idx = ds.episodes
+    probe = [0, int(idx.start.iloc[3]) + 2, int(idx.stop.iloc[-1]) - 1]
+    got = _load_with_lerobot(root, probe, tmp_path)
     info = json.loads((root / "meta/info.json").read_text())
-    assert info["codebase_version"] == "v2.1" and info["total_episodes"] == 6 and info["fps"] == 50.0
-    assert tuple(info["features"]) == FEATURE_KEYS
-    assert info["features"] == features(names.ROBOT_JOINTS, names.ACTUATORS, names.HAND_CONTACT_LINKS,
-                                        names.TRACKED_LINKS)
-    assert info["features"]["observation.state"]["shape"] == [names.NQ_ROBOT + names.NV_ROBOT]
-    eps = [json.loads(x) for x in (root / "meta/episodes.jsonl").read_text().splitlines()]
-    stats = [json.loads(x) for x in (root / "meta/episodes_stats.jsonl").read_text().splitlines()]
-    tasks = [json.loads(x) for x in (root / "meta/tasks.jsonl").read_text().splitlines()]
-    assert [e["episode_index"] for e in eps] == list(range(6)) and len(stats) == 6
-    total = 0
-    for e in eps:
-        p = root / info["data_path"].format(episode_chunk=0, episode_index=e["episode_index"])
-        df = pd.read_parquet(p)
-        assert len(df) == e["length"]
-        assert set(df.columns) == set(FEATURE_KEYS)
-        for k, spec in info["features"].items():
-            v = np.stack(df[k].to_numpy()) if spec["shape"][0] > 1 else df[k].to_numpy()
-            assert v.shape[-1] == spec["shape"][0] or spec["shape"] == [1], k
-        assert (df.frame_index.to_numpy() == np.arange(len(df))).all()
-        assert (df["index"].to_numpy() == np.arange(total, total + len(df))).all()
-        assert df.task_index.iloc[0] in {t["task_index"] for t in tasks}
-        total += len(df)
-    assert info["total_frames"] == total
-    glob = json.loads((root / "meta/stats.json").read_text())
-    assert len(glob["action"]["mean"]) == 41 and glob["observation.state"]["count"] == [total]
+    assert info["codebase_version"] == "v3.0" and tuple(info["features"]) == FEATURE_KEYS
+    assert got["num_episodes"] == len(idx) == 6 and got["num_frames"] == int(idx.frames.sum()) and got["fps"] == 50
+    feats = features(names.ROBOT_JOINTS, names.ACTUATORS, names.HAND_CONTACT_LINKS, names.TRACKED_LINKS)
+    for k, spec in feats.items():
+        assert got["shapes"][k] == ([] if spec["shape"] == [1] else spec["shape"]), k
+    assert got["shapes"]["observation.state"] == [names.NQ_ROBOT + names.NV_ROBOT]
+    assert [e["length"] for e in got["episodes"]] == idx.frames.tolist()
+    assert [e["dataset_from_index"] for e in got["episodes"]] == idx.start.tolist()
+    assert [e["weave_episode"] for e in got["episodes"]] == idx.episode.tolist()
+    assert [e["weave_source"] for e in got["episodes"]] == idx.source.tolist()
+    assert set(got["tasks"]) == {f"carry the {o}" for o in idx.object}
+    assert got["stats_keys"] == ["count", "max", "mean", "min", "q01", "q10", "q50", "q90", "q99", "std"]
+    for g in probe:
+        f = got["frames"][str(g)]
+        e = int(np.searchsorted(idx.stop.to_numpy(), g, side="right"))
+        fi = g - int(idx.start.iloc[e])
+        assert f["episode_index"] == e and f["frame_index"] == fi and f["index"] == g
+        assert f["task"] == f"carry the {idx.object.iloc[e]}"
+        np.testing.assert_allclose(f["timestamp"], fi / 50.0, atol=1e-6)
+        np.testing.assert_array_equal(np.float32(f["observation.state"]),
+                                      np.concatenate([ds.robot_qpos[g], ds.robot_qvel[g]]))
+        np.testing.assert_array_equal(np.float32(f["observation.object"]),
+                                      np.concatenate([ds.object_pose[g], ds.object_vel[g]]))
+        np.testing.assert_array_equal(np.float32(f["action"]), ds.joint_targets[g])
+        np.testing.assert_array_equal(np.float32(f["observation.contact_force"]), ds.contact_force_norm[g])
+        np.testing.assert_array_equal(f["reference.contact_label"], ds.ref_contact_label[g])
+
+
+def test_lerobot_files_roll_over_and_still_load(exported, tmp_path, monkeypatch):
+    """Past the data-file size limit episodes go to the next file; LeRobot follows the episodes' file indices."""
+    art, _, _ = exported
+    ds = Rollouts.read(art)
+    frames = [Rollouts.read_episode(art, int(r.start), int(r.stop)) for r in ds.episodes.itertuples()]
+    monkeypatch.setattr(lerobot, "DATA_FILE_SIZE_MB", 1e-6)  # every episode in a file of its own
+    root = lerobot.write_lerobot(tmp_path / "ds", frames, ds.episodes, 50.0, features(
+        names.ROBOT_JOINTS, names.ACTUATORS, names.HAND_CONTACT_LINKS, names.TRACKED_LINKS))
+    assert len(list((root / "data/chunk-000").glob("file-*.parquet"))) == len(frames)
+    last = int(ds.episodes.stop.iloc[-1]) - 1
+    got = _load_with_lerobot(root, [0, last], tmp_path / "hf")
+    assert [e["data/file_index"] for e in got["episodes"]] == list(range(len(frames)))
+    np.testing.assert_array_equal(np.float32(got["frames"][str(last)]["action"]), ds.joint_targets[last])
+
+
+def test_lerobot_doctor_finds_no_failure(exported, tmp_path):
+    """lerobot-doctor 0.2.0, an independent v2/v3 validator: format, timestamps and features pass, nothing fails."""
+    art, _, _ = exported
+    doctor = LEROBOT_PYTHON.parent / "lerobot-doctor"
+    report = _run_lerobot([str(doctor), "check", "--json", str(art.file("lerobot"))], tmp_path)
+    assert report["codebase_version"] == "v3.0" and report["total_episodes"] == 6
+    checks = {c["name"]: c["severity"] for c in report["checks"]}
+    assert all(v != "FAIL" for v in checks.values()), checks
+    for name in ("Metadata & Format Compliance", "Temporal Consistency", "Feature Consistency"):
+        assert checks[name] == "PASS", (name, checks)
