@@ -26,7 +26,9 @@ Policy = Callable[[dict[str, Tensor]], Tensor]
 
 #: ``record(action (N, 41), pd_target (N, 41))``: called once after the reset (zero action, the
 #: reference's first targets) and after every step (with the env state of that step)
-Recorder = Callable[[Tensor, Tensor], None]
+#: ``record(action, target, rewards)`` after the reset (``rewards`` None) and after every step (the weighted
+#: reward terms of that step, ``{term: (N,)}``, ``EnvConfig.rewards`` order).
+Recorder = Callable[[Tensor, Tensor, "dict[str, Tensor] | None"], None]
 
 
 @dataclass
@@ -54,7 +56,7 @@ def run_episodes(env: TrackingEnv, policy: Policy, max_steps: int | None = None,
     if record is not None:
         first = b.take("ctrl", b.rows(env.ref, env.t))
         record(torch.zeros(n, env.num_actions, device=env.device),
-               torch.maximum(torch.minimum(first, env.ctrl_hi), env.ctrl_lo))
+               torch.maximum(torch.minimum(first, env.ctrl_hi), env.ctrl_lo), None)
     alive = torch.ones(n, dtype=torch.bool)
     sums: dict[str, Tensor] = {}
     reward = torch.zeros(n, dtype=torch.float64)
@@ -67,7 +69,8 @@ def run_episodes(env: TrackingEnv, policy: Policy, max_steps: int | None = None,
     for _ in range(limit):
         obs, r, term, trunc, info = env.step(policy(obs.actor))
         if record is not None:
-            record(env.action, env.target)
+            record(env.action, env.target,
+                   {k: env.cfg.rewards[k].weight * v for k, v in info["reward_terms"].items()})
         r, term, trunc, t_now = r.cpu(), term.cpu(), trunc.cpu(), env.t.cpu()
         fired = {k: v.cpu() for k, v in info["terminations"].items()}
         nan = info["nan"].cpu()

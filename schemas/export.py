@@ -52,6 +52,7 @@ class EpisodeFrames:
     contact_force_norm: np.ndarray
     ref_contact_label: np.ndarray
     hand_link_pos: np.ndarray | None = None
+    rewards: np.ndarray | None = None
 
     @property
     def frames(self) -> int:
@@ -78,6 +79,8 @@ class Rollouts(Schema):
     contact_force_norm: np.ndarray = _frames(F32, "N", "-", "magnitude of contact_force")
     ref_contact_label: np.ndarray = _frames(np.int8, "{-1,0,1}", "-",
                                             "reference per-link contact labels (names.TRACKED_LINKS)")
+    rewards: np.ndarray = _frames(F32, "1", "-", "weighted reward terms (reward_names) of the step into this "
+                                  "frame; zero in row 0 and in planner episodes (no policy was rewarded)")
     episode_offsets: np.ndarray = array(np.int64, doc="(E + 1,) episode e is rows offsets[e]:offsets[e + 1]")
 
     episodes: Any = table(EPISODE_COLUMNS, doc="one row per episode; error columns follow")
@@ -89,6 +92,7 @@ class Rollouts(Schema):
     actuators: list = attr([], doc="actuated joints (action order)")
     links: list = attr([], doc="tracked links")
     hand_links: list = attr([], doc="hand contact links")
+    reward_names: list = attr([], doc="reward terms (rewards' columns; their sum is the step's reward)")
     policy_key: str = attr(doc="content key of the train artifact")
     keep: str = attr(doc="success | all")
     quat_convention: str = attr("wxyz")

@@ -24,11 +24,12 @@ chunks of 4096 frames):
 ``contact_force (F, 24, 3)`` net force each hand link exerts on the object (N, world)
 ``contact_force_norm``   its magnitude (F, 24)
 ``ref_contact_label``    the reference's per-link labels {-1, 0, 1} (F, 16)
+``rewards (F, K)``       the step's weighted reward terms (``reward_names``); row 0 zero
 =======================  =====================================================
 
 Successful ``feasible`` plans join the dataset as episodes with ``source:
 planner`` (the executed trajectory, the plan's PD targets as ``joint_targets``,
-zero ``actions``), beside the policy's (``source: policy``).
+zero ``actions`` and ``rewards``), beside the policy's (``source: policy``).
 
 Table ``episodes`` (Parquet): episode, source, reference, clip, object, split, rollout,
 seed, randomized, start, stop, frames, duration_s, success, progress,
@@ -102,6 +103,11 @@ class Episode:
     source: str = "policy"
 
 
+def reward_names() -> list[str]:
+    """The reward terms of the rollouts' environment (``EnvConfig``'s default table, in its order)."""
+    return list(EnvConfig().rewards)
+
+
 def _empty_frames() -> EpisodeFrames:
     """Zero frames with each array's trailing shape (the dataset of a run that kept no episode)."""
     nl, nh, na = len(names.TRACKED_LINKS), len(names.HAND_CONTACT_LINKS), len(names.ACTUATORS)
@@ -110,17 +116,22 @@ def _empty_frames() -> EpisodeFrames:
         robot_qpos=z((0, names.NQ_ROBOT)), robot_qvel=z((0, names.NV_ROBOT)), actions=z((0, na)),
         joint_targets=z((0, na)), object_pose=z((0, 7)), object_vel=z((0, 6)), link_pos=z((0, nl, 3)),
         link_quat=z((0, nl, 4)), hand_link_pos=z((0, nh, 3)), contact_flags=z((0, nh), bool),
-        contact_force=z((0, nh, 3)), contact_force_norm=z((0, nh)), ref_contact_label=z((0, nl), np.int8))
+        contact_force=z((0, nh, 3)), contact_force_norm=z((0, nh)), ref_contact_label=z((0, nl), np.int8),
+        rewards=z((0, len(reward_names())), np.float32))
 
 
 def rollout_episodes(env: TrackingEnv, model, max_steps: int | None = None) -> list[Episode]:
     """One deterministic episode per world (:func:`env.episodes.run_episodes`), recording every frame
-    (``hand_link_pos`` is left for forward kinematics)."""
+    (``hand_link_pos`` is left for forward kinematics) and the weighted reward terms of every step."""
     n, b, ix = env.num_envs, env.bank, env.index
     rec: list[dict[str, torch.Tensor]] = []
     nh = len(names.HAND_CONTACT_LINKS)
 
-    def record(action: torch.Tensor, target: torch.Tensor) -> None:
+    terms = list(env.cfg.rewards)
+    if terms != reward_names():
+        raise ValueError(f"export: the environment's reward terms {terms} differ from {reward_names()}")
+
+    def record(action: torch.Tensor, target: torch.Tensor, rewards: dict[str, torch.Tensor] | None) -> None:
         s, c = env.backend.state(), env.ctx
         q, v = s.qpos.float(), s.qvel.float()
         sens = s.sensordata.float()[:, ix.contact: ix.contact + 4 * nh].reshape(n, nh, 4)
@@ -129,7 +140,9 @@ def rollout_episodes(env: TrackingEnv, model, max_steps: int | None = None) -> l
                      joint_targets=target, object_pose=torch.cat([c.object_pos, c.object_quat], -1),
                      object_vel=c.object_vel, link_pos=c.link_pos, link_quat=c.link_quat,
                      contact_flags=c.link_contact, contact_force=sens[..., 1:], contact_force_norm=c.link_force,
-                     ref_contact_label=b.take("contact_label", rows))
+                     ref_contact_label=b.take("contact_label", rows),
+                     rewards=torch.zeros(n, len(terms)) if rewards is None else
+                     torch.stack([rewards[k].float() for k in terms], -1))
         rec.append({k: x.detach().cpu().clone() for k, x in frame.items()})
 
     model = model.to(env.device)
@@ -169,7 +182,8 @@ def planner_episodes(plans: dict[str, Plan]) -> list[Episode]:
             object_vel=np.asarray(p.exec_object_vel, f32), link_pos=np.asarray(p.exec_link_pos, f32),
             link_quat=np.asarray(p.exec_link_quat, f32), contact_flags=np.asarray(p.contact_found, bool),
             contact_force=force, contact_force_norm=np.linalg.norm(force, axis=-1),
-            ref_contact_label=np.asarray(p.contact_label[:n], np.int8))
+            ref_contact_label=np.asarray(p.contact_label[:n], np.int8),
+            rewards=np.zeros((n, len(reward_names())), f32))
         out.append(Episode(frames, reference=unit, object=p.object, split=p.split, success=True, progress=1.0,
                            termination="end_of_reference", errors=dict(p.errors), source="planner"))
     return out
@@ -272,7 +286,8 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
         datacard=_datacard(idx, keys, params, bank.fps, total),
         lerobot=lambda path: write_lerobot(path, frames, idx, bank.fps, lerobot),
         fps=bank.fps, joint_names=list(names.ROBOT_JOINTS), actuators=list(names.ACTUATORS),
-        links=list(names.TRACKED_LINKS), hand_links=list(names.HAND_CONTACT_LINKS), policy_key=train.key,
+        links=list(names.TRACKED_LINKS), hand_links=list(names.HAND_CONTACT_LINKS), reward_names=reward_names(),
+        policy_key=train.key,
         keep=params.keep,
     ).write(out)
     by_obj = {o: int(n) for o, n in idx.groupby("object").size().items()} if len(idx) else {}

@@ -18,7 +18,9 @@ fps) and ``time`` (seconds)):
   hand's links (N); ``scalars/pelvis_error_m``: the pelvis's distance from the
   ghost's (m), when there is a ghost; ``scalars/contact_label/<link>``: the
   reference's per-link contact label in {-1, 0, 1}, when the trajectory carries
-  them (references, plans, episodes).
+  them (references, plans, episodes); ``scalars/<name>`` for each of the
+  trajectory's ``series`` (an episode's ``reward/<term>`` and ``reward/total``,
+  the weighted reward terms of each step; NaN frames are left out).
 """
 
 from __future__ import annotations
@@ -154,6 +156,12 @@ def write_recording(traj: Trajectory, out: str | Path, *, ghost: bool = True, fo
         for k, link in enumerate(traj.label_links):
             rec.send_columns(f"scalars/contact_label/{link}", indexes=[frame_col, time_col],
                              columns=rr.Scalars.columns(scalars=traj.contact_label[:, k].astype(np.float64)))
+    for name, v in traj.series.items():
+        ok = np.isfinite(v)
+        if ok.any():
+            rec.send_columns(f"scalars/{name}", indexes=[rr.TimeColumn("frame", sequence=np.flatnonzero(ok)),
+                                                         rr.TimeColumn("time", duration=np.flatnonzero(ok) / traj.fps)],
+                             columns=rr.Scalars.columns(scalars=v[ok]))
     has_forces = forces and traj.contact_force is not None and traj.hand_link_pos is not None
     if has_forces:
         assert traj.contact_force is not None and traj.hand_link_pos is not None

@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -53,6 +53,7 @@ class Trajectory:
     title: str = ""
     contact_label: NDArray[np.int8] | None = None
     label_links: tuple[str, ...] = ()
+    series: dict[str, NDArray[np.float64]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.robot_qpos = np.asarray(self.robot_qpos, np.float64)
@@ -78,6 +79,10 @@ class Trajectory:
             if self.contact_label.shape != (f, len(self.label_links)):
                 raise ValueError(f"contact_label has shape {self.contact_label.shape}, want ({f}, "
                                  f"{len(self.label_links)}) (label_links)")
+        for k, v in self.series.items():
+            v = self.series[k] = np.asarray(v, np.float64)
+            if v.shape != (f,):
+                raise ValueError(f"series {k!r} has shape {v.shape}, want ({f},)")
         if self.ghost_qpos is not None:
             self.ghost_qpos = np.asarray(self.ghost_qpos, np.float64)
             if self.ghost_qpos.ndim != 2 or self.ghost_qpos.shape[1] != names.NQ_ROBOT:
@@ -173,15 +178,30 @@ def episode_trajectory(art: ArtifactSource, episode: str | Mapping[str, Any], *,
         row = sel.iloc[0].to_dict()
     else:
         row = dict(episode)
-    fps = float(Rollouts.read(art, only=()).fps)
+    meta = Rollouts.read(art, only=())
+    fps = float(meta.fps)
     ep = Rollouts.read_episode(art, int(row["start"]), int(row["stop"]))
     labels = np.asarray(ep.ref_contact_label)
     ok = labels.shape == (len(ep.robot_qpos), len(names.TRACKED_LINKS))
     traj = Trajectory(robot_qpos=ep.robot_qpos, object_pose=ep.object_pose, fps=fps, object_name=row.get("object"),
                       contact_force=ep.contact_force, hand_link_pos=ep.hand_link_pos,
                       title=str(row.get("episode", "")), contact_label=labels if ok else None,
-                      label_links=tuple(names.TRACKED_LINKS) if ok else ())
+                      label_links=tuple(names.TRACKED_LINKS) if ok else (),
+                      series=_reward_series(ep, meta) if row.get("source", "policy") == "policy" else {})
     return traj.with_ghost(reference)
+
+
+def _reward_series(ep: Any, meta: Rollouts) -> dict[str, NDArray[np.float64]]:
+    """A policy episode's ``reward/<term>`` per frame and their sum ``reward/total``; NaN in frame 0, which no
+    step led to."""
+    r = np.asarray(ep.rewards, np.float64)
+    if r.ndim != 2 or r.shape[1] != len(meta.reward_names):
+        return {}
+    r = r.copy()
+    r[0] = np.nan
+    out = {f"reward/{k}": r[:, j] for j, k in enumerate(meta.reward_names)}
+    out["reward/total"] = r.sum(axis=1)
+    return out
 
 
 def frame_indices(n_frames: int, src_fps: float, fps: float, seconds: float | None = None,

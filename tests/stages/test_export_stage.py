@@ -12,13 +12,19 @@ import numpy as np
 import pytest
 from standing_store import standing_store, train_tiny
 
+from env.config import EnvConfig, RandomizationConfig, ResetConfig
+from env.episodes import run_episodes
+from env.references import ReferenceBank, read_references
+from env.tracking import TrackingEnv
 from models.kinematics import RobotKinematics
 from models.robot import names
 from pipeline.local import run_unit
 from pipeline.stage import UnitPlan
+from policies.io import load_policy
 from schemas import lerobot
 from schemas.export import Rollouts
 from schemas.lerobot import FEATURE_KEYS, features
+from schemas.train import TrainedPolicy
 from stages import export
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -160,3 +166,26 @@ def test_lerobot_doctor_finds_no_failure(exported, tmp_path):
     assert all(v != "FAIL" for v in checks.values()), checks
     for name in ("Metadata & Format Compliance", "Temporal Consistency", "Feature Consistency"):
         assert checks[name] == "PASS", (name, checks)
+
+
+def test_rewards_are_the_environments(exported):
+    """Each exported frame's reward terms sum to the reward the environment returned for that step (an
+    independent run of the same deterministic rollout with ``keep_rewards``); frame 0 carries none."""
+    art, refs, tr = exported
+    ds = Rollouts.read(art)
+    assert ds.reward_names == export.reward_names() == list(EnvConfig().rewards)
+    bank = ReferenceBank.from_references(read_references(refs))
+    model, _ = load_policy(TrainedPolicy.stored_policy(tr, "trained"))
+    env = TrackingEnv(bank, EnvConfig(backend="cpu", threads=2, seed=0, auto_reset=False, reset=ResetConfig.none(),
+                                      randomization=RandomizationConfig(enabled=False)),
+                      world_refs=list(range(bank.num_references)))
+    try:
+        trace = run_episodes(env, model.act_deterministic, keep_rewards=True).rewards.numpy()
+    finally:
+        env.close()
+    for w, unit in enumerate(bank.units):
+        row = ds.episodes[(ds.episodes.reference == unit) & (ds.episodes.rollout == 0)].iloc[0]
+        r = ds.rewards[row.start:row.stop]
+        assert r.shape == (row.frames, len(ds.reward_names)) and not r[0].any()
+        want = trace[w][~np.isnan(trace[w])]
+        np.testing.assert_allclose(r[1:].sum(1), want, rtol=1e-5, atol=1e-5)

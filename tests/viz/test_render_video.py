@@ -113,7 +113,9 @@ exp_key = plan.stage("export").keys["all"]
 w = store.writer("export", "all", exp_key)
 frames = {k: z((F, 1)) for k in Rollouts.frame_fields()}
 frames.update(robot_qpos=robot, object_pose=obj, contact_force=force, hand_link_pos=anchors,
-              ref_contact_label=np.ones((F, nl), np.int8))
+              ref_contact_label=np.ones((F, nl), np.int8),
+              rewards=np.stack([np.linspace(0.0, 1.0, F), np.full(F, -0.1)], 1).astype(np.float32))
+frames["rewards"][0] = 0.0  # row 0: no step led to it
 episodes = pd.DataFrame({"episode": ["ref_a__r0"], "reference": ["ref_a"], "clip": ["ref_a"], "object": ["smallbox"],
                          "split": ["train"], "rollout": [0], "seed": [0], "randomized": [False], "start": [0],
                          "stop": [F], "frames": [F], "duration_s": [(F - 1) / fps], "success": [True],
@@ -121,7 +123,7 @@ episodes = pd.DataFrame({"episode": ["ref_a__r0"], "reference": ["ref_a"], "clip
                          "source": ["policy"]})
 Rollouts(**frames, episode_offsets=np.array([0, F]), episodes=episodes, datacard="# card\n",
          lerobot=lambda p: (p.mkdir(), (p / "info.json").write_text("{}")), fps=fps, policy_key="p" * 64,
-         keep="success").write(w)
+         keep="success", reward_names=["track", "effort"]).write(w)
 w.commit({"key": exp_key, "stage": "export", "unit": "all", "inputs": {"annotate": {"ref_a": ref_key}},
           "metrics": {"episodes": 1}, "created": "2026-01-01T00:00:01"})
 
@@ -246,6 +248,9 @@ def test_render_reference_and_rollout(tmp_path):
     assert rows["/scalars/contact_force_n/left"] == rows["/scalars/pelvis_error_m"]
     labels = {e: n for e, n in rows.items() if e.startswith("/scalars/contact_label/")}
     assert len(labels) == len(names.TRACKED_LINKS) and set(labels.values()) == {rows["/scalars/pelvis_error_m"]}
+    rewards = {e: n for e, n in rows.items() if e.startswith("/scalars/reward/")}
+    want = rows["/scalars/pelvis_error_m"] - 1  # every frame but the first, which no step rewarded
+    assert rewards == {f"/scalars/reward/{k}": want for k in ("track", "effort", "total")}
 
     clip = res["clip"]
     assert clip["mime"] == "video/mp4" and clip["poster"] > 0 and "ghost: reference" in clip["caption"]
