@@ -6,6 +6,9 @@ import copy
 import json
 import logging
 import os
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +32,32 @@ class DeterministicActor(nn.Module):
     def forward(self, *obs: Tensor) -> Tensor:
         mean, _ = self.actor(self.normalizer(dict(zip(self.groups, obs, strict=True))))
         return mean
+
+
+@contextmanager
+def _exporter_messages_to_debug() -> Iterator[None]:
+    """Route what the ONNX exporter says while it runs to this module's logger at DEBUG.
+
+    torch's exporter emits notes that are not about this actor: Python warnings from torch internals
+    (a deprecated ``LeafSpec`` check, a dynamic-axis rename when several inputs share the ``batch``
+    dimension, as ours do by design) and ``torch.onnx`` log records that torchvision's operators are
+    not registered (this project does not use torchvision). ``weave -v`` shows them.
+    """
+    class _Forward(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            log.debug("torch.onnx: %s", record.getMessage())
+
+    lg = logging.getLogger("torch.onnx")  # torch gives it a stderr handler of its own, not propagating
+    handlers, propagate = lg.handlers[:], lg.propagate
+    lg.handlers, lg.propagate = [_Forward()], False
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            yield
+        for w in caught:
+            log.debug("torch.onnx: %s: %s", w.category.__name__, w.message)
+    finally:
+        lg.handlers, lg.propagate = handlers, propagate
 
 
 def export_actor_onnx(
@@ -55,7 +84,7 @@ def export_actor_onnx(
     wrapper = DeterministicActor(copy.deepcopy(model).cpu()).eval().float()  # exported on the CPU, any device
     names = wrapper.groups
     example = tuple(torch.zeros(2, model.actor_groups[g]) for g in names)
-    with torch.no_grad():
+    with torch.no_grad(), _exporter_messages_to_debug():
         if dynamo:
             batch = torch.export.Dim("batch")
             torch.onnx.export(

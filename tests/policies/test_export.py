@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import onnx
@@ -43,3 +46,24 @@ def test_onnx_matches_torch_actor(tmp_path, kind, dynamo):
     assert json.loads(props["joint_order"]) == meta["joint_order"]
     assert props["observation_layout"] == meta["observation_layout"]
     assert json.loads(props["actor_obs_groups"]) == groups
+
+
+def test_export_writes_nothing_to_the_console(tmp_path):
+    """The exporter's own warnings and log lines reach this project's logger at DEBUG, not the console (a fresh
+    process: torch says some of them only on its first export)."""
+    code = textwrap.dedent(f"""
+        import logging, sys
+        from policies import ActorCritic
+        from policies.export import export_actor_onnx
+        records = []
+        class Keep(logging.Handler):
+            def emit(self, r): records.append(r)
+        logging.getLogger("policies.export").addHandler(Keep())
+        logging.getLogger("policies.export").setLevel(logging.DEBUG)
+        logging.getLogger("policies.export").propagate = False
+        export_actor_onnx(ActorCritic({{"a": 5, "b": 3}}, {{"c": 4}}, 2), {str(tmp_path / "a.onnx")!r})
+        print(sum(r.levelno == logging.DEBUG and "torch.onnx" in r.getMessage() for r in records))
+    """)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and res.stderr == "", res.stderr[-2000:]
+    assert int(res.stdout.strip()) > 0  # the messages were there, routed to DEBUG
