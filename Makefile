@@ -32,19 +32,21 @@ lint: $(STAMP)
 
 install: $(STAMP)
 
+# pip -qq: errors only (a dependency conflict is an error). This machine class's pip configuration names
+# local package folders that lack most packages, and pip warns once per missing one (hundreds of lines).
 $(STAMP): pyproject.toml Makefile
 	@$(MAKE) --no-print-directory sysdeps
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev,warp]'
-	$(BIN)/python -m pip install -q --no-deps $(ASSET_WHEELS)
+	$(BIN)/python -m pip install -qq --upgrade pip
+	$(BIN)/python -m pip install -qq -e '.[dev,warp]'
+	$(BIN)/python -m pip install -qq --no-deps $(ASSET_WHEELS)
 	touch $(STAMP)
 
 lerobot: $(LEROBOT_STAMP)
 
 $(LEROBOT_STAMP): Makefile
 	test -x $(LEROBOT_VENV)/bin/python || $(PYTHON) -m venv $(LEROBOT_VENV)
-	$(LEROBOT_VENV)/bin/python -m pip install -q $(LEROBOT_PKGS)
+	$(LEROBOT_VENV)/bin/python -m pip install -qq $(LEROBOT_PKGS)
 	touch $(LEROBOT_STAMP)
 
 # Offscreen rendering on CPU machines (MuJoCo + OSMesa) and headless Chromium (the

@@ -12,8 +12,9 @@ fps) and ``time`` (seconds)):
   reference (``ghost_qpos`` / ``ghost_object_pose``; frame ``i`` shows the
   ghost's frame ``min(i, G - 1)``, as the video does);
 * ``world/contact_forces``: one arrow per hand link from its position,
-  ``FORCE_SCALE_M_PER_N`` m per N of the measured contact force (frames where any
-  force is nonzero);
+  ``FORCE_SCALE_M_PER_N`` m per N of the measured contact force, and
+  ``world/contact_points``: the positions of the hand links that touch (nonzero
+  force), both on the frames where any force is nonzero;
 * ``scalars/contact_force_n/<side>``: the summed force magnitude on each
   hand's links (N); ``scalars/pelvis_error_m``: the pelvis's distance from the
   ghost's (m), when there is a ghost; ``scalars/contact_label/<link>``: the
@@ -175,6 +176,8 @@ def write_recording(traj: Trajectory, out: str | Path, *, ghost: bool = True, fo
             rec.set_time("time", duration=float(i) / traj.fps)
             rec.log("world/contact_forces", rr.Arrows3D(origins=traj.hand_link_pos[i],
                                                         vectors=traj.contact_force[i] * FORCE_SCALE_M_PER_N))
+            touching = np.abs(traj.contact_force[i]).sum(axis=1) > 0
+            rec.log("world/contact_points", rr.Points3D(traj.hand_link_pos[i][touching], radii=0.01))
     rec.flush()
     rec.disconnect()
     n_obj = sum(is_object.values())

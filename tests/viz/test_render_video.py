@@ -248,6 +248,7 @@ def test_render_reference_and_rollout(tmp_path):
     assert rows["/scalars/contact_force_n/left"] == rows["/scalars/pelvis_error_m"]
     labels = {e: n for e, n in rows.items() if e.startswith("/scalars/contact_label/")}
     assert len(labels) == len(names.TRACKED_LINKS) and set(labels.values()) == {rows["/scalars/pelvis_error_m"]}
+    assert rows["/world/contact_points"] == rows["/world/contact_forces"] == rows["/scalars/pelvis_error_m"]
     rewards = {e: n for e, n in rows.items() if e.startswith("/scalars/reward/")}
     want = rows["/scalars/pelvis_error_m"] - 1  # every frame but the first, which no step rewarded
     assert rewards == {f"/scalars/reward/{k}": want for k in ("track", "effort", "total")}
