@@ -1,11 +1,19 @@
-"""Grasp refinement quality on the bundled OMOMO clips, next to their targets.
+"""Grasp refinement quality on the bundled OMOMO clips (or every default clip), next to their targets.
 
     python benchmarks/refine_quality.py [--clips sub3_largebox_003 sub10_largebox_049]
                                         [--render docs/img/refine_grasp.png]
+    python benchmarks/refine_quality.py --all
 
 Runs ``load``, ``retarget`` and ``refine_hands`` (no Prefect, a temporary
 artifact store) on both bundled clips, prints a table of the stage metrics with
 the targets, and as its LAST line one JSON object ``{unit: {metric: value}}``.
+
+``--all``: every clip of the default ``load`` params (2 real, 18 synthetic), a
+row per clip (the refine metrics and retarget's ``penetration_frac``) and a
+per-object summary (worst clip per object). An object *holds* when every one of
+its clips has ``hold_rate`` >= 0.8. Last line:
+``{"objects_holding", "objects", "min_hold_rate", "min_qfc_positive_frac",
+"max_retarget_penetration_frac", "clips": {clip: {...}}, "per_object": {object: {...}}}``.
 ``fps`` is solved frames per second of CPU time of the solving thread (one core).
 ``--render`` also writes the README close-up: one contact frame of the first
 clip, the refined grasp (left) next to the IK-only grasp (right), offscreen
@@ -87,17 +95,26 @@ def render(refined, retargeted, out: Path) -> Path:
     return save_png(np.concatenate(images, axis=1), out)
 
 
-def measure(clips: tuple[str, ...], render_to: Path | None = None) -> dict[str, dict]:
+HOLDS = 0.8  # hold_rate of every clip of an object for the object to count as held
+
+
+def measure(clips: tuple[str, ...] | None, render_to: Path | None = None) -> dict[str, dict]:
+    """Refine metrics per clip (``clips`` None: every default clip), plus ``object`` and retarget's
+    ``retarget_penetration_frac``."""
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         store = ArtifactStore(tmp)
         lp = load.Params()
         plans = {u.name: u for u in load.units(lp, {})}
-        for clip in clips:
+        clips = tuple(plans) if clips is None else clips
+        for i, clip in enumerate(clips):
+            log.info("%d/%d %s", i + 1, len(clips), clip)
             la = run_unit(load, lp, plans[clip], {}, store, "l" * 64)
             ra = _run(store, retarget, clip, {"load": la}, retarget.Params())
             fa = _run(store, refine_hands, clip, {"retarget": ra, "load": la}, refine_hands.Params())
             results[clip] = {k: fa.metrics[k] for k in METRIC_KEYS}  # the stage's order (the manifest sorts)
+            results[clip]["object"] = str(RefinedHands.read(fa, only=()).object)
+            results[clip]["retarget_penetration_frac"] = float(ra.metrics["penetration_frac"])
             if render_to is not None and clip == clips[0]:
                 render(fa, ra, render_to)
     return results
@@ -110,12 +127,59 @@ def _ok(v, t) -> str:
     return "ok" if (v >= x if op == ">=" else v <= x) else "MISS"
 
 
+def summary(res: dict[str, dict]) -> dict:
+    """The ``--all`` figures: per object the worst clip's hold, Q_FC and retarget penetration; the totals."""
+    per: dict[str, dict] = {}
+    for r in res.values():
+        o = per.setdefault(r["object"], {"clips": 0, "min_hold_rate": 1.0, "min_qfc_positive_frac": 1.0,
+                                         "max_retarget_penetration_frac": 0.0, "max_tip_dist_mean_mm": 0.0})
+        o["clips"] += 1
+        o["min_hold_rate"] = min(o["min_hold_rate"], float(r["hold_rate"]))
+        o["min_qfc_positive_frac"] = min(o["min_qfc_positive_frac"], float(r["qfc_positive_frac"]))
+        o["max_retarget_penetration_frac"] = max(o["max_retarget_penetration_frac"],
+                                                 float(r["retarget_penetration_frac"]))
+        o["max_tip_dist_mean_mm"] = max(o["max_tip_dist_mean_mm"], float(r["tip_dist_mean_mm"]))
+    for o in per.values():
+        o["holds"] = o["min_hold_rate"] >= HOLDS
+    return {"objects_holding": sum(o["holds"] for o in per.values()), "objects": len(per),
+            "min_hold_rate": min(o["min_hold_rate"] for o in per.values()),
+            "min_qfc_positive_frac": min(o["min_qfc_positive_frac"] for o in per.values()),
+            "max_retarget_penetration_frac": max(o["max_retarget_penetration_frac"] for o in per.values()),
+            "clips": res, "per_object": per}
+
+
+def print_all(res: dict[str, dict]) -> dict:
+    """The per-clip and per-object tables of ``--all``; returns `summary`."""
+    cols = ("qfc_positive_frac", "hold_rate", "hold_rate_ik", "tip_dist_mean_mm", "penetration_max_mm",
+            "retarget_penetration_frac", "fps")
+    short = ("qfc>0", "hold", "hold_ik", "tip mm", "pen mm", "ret. pen", "fps")
+    print(f"{'clip':<26}{'object':<14}" + "".join(f"{c:>10}" for c in short))
+    for clip, r in res.items():
+        print(f"{clip:<26}{r['object']:<14}" + "".join(f"{float(r[c]):>10.3f}" for c in cols))
+    out = summary(res)
+    print()
+    print(f"{'object':<14}{'clips':>6}{'min hold':>10}{'min qfc>0':>11}{'max ret. pen':>14}{'holds':>7}")
+    for name, o in sorted(out["per_object"].items()):
+        print(f"{name:<14}{o['clips']:>6}{o['min_hold_rate']:>10.2f}{o['min_qfc_positive_frac']:>11.2f}"
+              f"{o['max_retarget_penetration_frac']:>14.3f}{'yes' if o['holds'] else 'no':>7}")
+    print(f"\nobjects holding (every clip hold_rate >= {HOLDS}): {out['objects_holding']} of {out['objects']} "
+          "(target 9); min hold_rate target >= 0.8, min qfc_positive_frac >= 0.9, "
+          "max retarget penetration_frac <= 0.05")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", nargs="+", default=list(CLIPS))
     ap.add_argument("--render", type=Path, default=None, help="write the refined-vs-IK close-up PNG here")
+    ap.add_argument("--all", action="store_true", help="every default clip, with the per-object summary")
     args = ap.parse_args()
-    logging.basicConfig(level=logging.WARNING)
+    logging.basicConfig(level=logging.INFO if args.all else logging.WARNING, format="%(message)s")
+    if args.all:
+        logging.getLogger().setLevel(logging.WARNING)
+        log.setLevel(logging.INFO)
+        print(json.dumps(print_all(measure(None, args.render))))
+        return
     res = measure(tuple(args.clips), args.render)
     head = f"{'metric':<22}{'target':>10}" + "".join(f"{c:>24}" for c in res)
     print(head)
