@@ -163,7 +163,7 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
             res = backend.generate(req)
         except (RuntimeError, ValueError) as e:  # the pattern generator or the whole-body QP gave up
             tries.append(f"try {attempt}: generation failed ({type(e).__name__}: {str(e).splitlines()[0][:120]})")
-            log.warning("%s: %s", unit.name, tries[-1])
+            log.info("%s: %s", unit.name, tries[-1])  # retries are routine (metric `retries`, `failed_tries`)
             continue
         m = measure_prefix(res.qpos, inter.qpos, res.stance, inter.fps, inter.object_name, inter.object_pose[0],
                            target, gcfg)
@@ -171,7 +171,7 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
         if not bad:
             break
         tries.append(f"try {attempt}: " + ", ".join(f"{g}={m[g]:.4g}" for g in bad))
-        log.warning("%s: prefix failed gates (%s)", unit.name, tries[-1])
+        log.info("%s: prefix failed gates (%s)", unit.name, tries[-1])
     else:
         msg = f"{unit.name}: walk-up prefix rejected after {params.max_retries + 1} tries; " + "; ".join(tries)
         log.error(msg)
