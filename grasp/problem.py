@@ -9,6 +9,8 @@ to frame is a parameter (world frame, metres):
 ``x_ik``              the IK arm pose and the IK fingers
 ``x_prev, w_prev``    previous frame's output and a 0/1 switch (smoothness)
 ``tgt, nrm, c``       fingertip surface targets, outward normals, labels (10)
+``spt, spn``          per fingertip, the surface plane its penetration is measured
+                      against: a surface point and its outward normal (10)
 ``hand_on``           per hand: 1 if any of its fingertips is labelled
 ``F, Tq``             generator forces / torsion torques of the friction cones at
                       the targets (``grasp.wrench.force_generators``)
@@ -18,8 +20,8 @@ to frame is a parameter (world frame, metres):
 
 Objective (``ProblemConfig`` weights)::
 
-    L = la sum_k c_k |p_k - p_bar_k|_eps - lq Q_hat(p; F, c) + lp sum_k [-(p_k - p_bar_k).n_k]_+
-        + lc sum_{capsule ends j of finger k} [r_j - (p_j - p_bar_k).n_k]_+   (not the end at the tip)
+    L = la sum_k c_k |p_k - p_bar_k|_eps - lq Q_hat(p; F, c) + lp sum_k [-(p_k - s_k).m_k]_+
+        + lc sum_{capsule ends j of finger k} [r_j - (p_j - s_k).m_k]_+   (not the end at the tip)
         + w_arm |x_arm - x_arm_ik|^2 + w_smooth w_prev |x - x_prev|^2
         + w_relax sum_hands (1 - hand_on) |a - a_relax|^2 + w_finger |a - a_ik|^2
         + w_coll ([r_hh - |palm_l - palm_r|]_+^2 + sum_palms [r_ht - |palm - torso_c|]_+^2)
@@ -38,6 +40,14 @@ turning (in the hold trial a wrist kept fully clear, ``o_w`` = 0, let the
 palm tilt onto its edge and the object turned: hold rate 0.65 against 0.85 on
 sub3_largebox_003). A bimanual lift of a box holds by pressing the palms onto
 opposite faces; the palm targets put them there.
+
+``(s_k, m_k)`` is fingertip k's penetration plane (``spt``, ``spn``). By default it
+is the tangent plane at its target, which is exact on a flat face; on a curved
+surface the tangent plane at one point excludes a half-space that the surface
+does not (around a 2.4 cm lamp pole most of the space a wrapping finger needs),
+so `grasp.refine` re-solves with each plane moved to the surface point nearest
+the solved fingertip (``RefineConfig.replane``): there the plane is the
+signed distance's linearisation.
 
 with joint limits as variable bounds. ``|.|_eps`` and ``[.]_+`` are smoothed
 (``eps``). Palm proxies are the palm-centre sites; the torso proxy is a sphere at
@@ -181,6 +191,8 @@ class _Parameters:
     tgt: ca.SX
     nrm: ca.SX
     c: ca.SX
+    spt: ca.SX
+    spn: ca.SX
     hand_on: ca.SX
     forces: ca.SX
     torsion: ca.SX
@@ -194,14 +206,15 @@ class _Parameters:
         """Fresh symbols; ``generators`` friction-cone generators per contact."""
         return cls(ca.SX.sym("torso_p", 3), ca.SX.sym("torso_R", 3, 3), ca.SX.sym("x_ik", NX), ca.SX.sym("x_prev", NX),
                    ca.SX.sym("w_prev"), ca.SX.sym("tgt", 3, K), ca.SX.sym("nrm", 3, K), ca.SX.sym("c", K),
-                   ca.SX.sym("hand_on", 2), ca.SX.sym("F", 3, K * generators), ca.SX.sym("Tq", 3, K * generators),
-                   ca.SX.sym("centre", 3), ca.SX.sym("ptgt", 3, 2), ca.SX.sym("pnrm", 3, 2), ca.SX.sym("pc", 2))
+                   ca.SX.sym("spt", 3, K), ca.SX.sym("spn", 3, K), ca.SX.sym("hand_on", 2),
+                   ca.SX.sym("F", 3, K * generators), ca.SX.sym("Tq", 3, K * generators), ca.SX.sym("centre", 3),
+                   ca.SX.sym("ptgt", 3, 2), ca.SX.sym("pnrm", 3, 2), ca.SX.sym("pc", 2))
 
     def vectors(self) -> list[ca.SX]:
         """The parameters as column vectors, in the packing order of :meth:`GraspProblem.params`."""
         return [self.tp, ca.vec(self.tr), self.x_ik, self.x_prev, self.w_prev, ca.vec(self.tgt), ca.vec(self.nrm),
-                self.c, self.hand_on, ca.vec(self.forces), ca.vec(self.torsion), self.centre, ca.vec(self.ptgt),
-                ca.vec(self.pnrm), self.pc]
+                self.c, ca.vec(self.spt), ca.vec(self.spn), self.hand_on, ca.vec(self.forces), ca.vec(self.torsion),
+                self.centre, ca.vec(self.ptgt), ca.vec(self.pnrm), self.pc]
 
 
 @dataclass(frozen=True)
@@ -215,6 +228,7 @@ class _Terms:
     palm_dist: ca.SX
     palm_align: ca.SX
     palm_pen: ca.SX
+    tip_pen: ca.SX
 
 
 def _objective(cfg: ProblemConfig, chain: ArmHandChain, x: ca.SX, p: _Parameters, n_caps: int, cap_finger: list[int],
@@ -227,13 +241,13 @@ def _objective(cfg: ProblemConfig, chain: ArmHandChain, x: ca.SX, p: _Parameters
     palm_z, wrists = pts[:, K + 2 + nc:K + 4 + nc], pts[:, K + 4 + nc:K + 8 + nc]  # 2 wrist ends per side
     corners = pts[:, K + 8 + nc:K + 16 + nc]  # 4 per palm, left then right
     e = cfg.eps
-    tgt, nrm, c = p.tgt, p.nrm, p.c
+    tgt, c = p.tgt, p.c
     d = tips - tgt
     dist = ca.sqrt(ca.sum1(d * d) + e * e)  # (1, K)
-    pen = -ca.sum1(d * nrm)  # > 0 inside the tangent half-space
+    pen = -ca.sum1((tips - p.spt) * p.spn)  # > 0 behind the penetration plane
     pen_plus = 0.5 * (pen + ca.sqrt(pen * pen + e * e))
-    # finger capsules against the tangent plane of their finger's target (flat faces)
-    cap_pen = ca.DM(cap_r).T - ca.sum1((cap_pts - tgt[:, cap_finger]) * nrm[:, cap_finger])
+    # finger capsules against their finger's penetration plane
+    cap_pen = ca.DM(cap_r).T - ca.sum1((cap_pts - p.spt[:, cap_finger]) * p.spn[:, cap_finger])
     cap_plus = 0.5 * (cap_pen + ca.sqrt(cap_pen * cap_pen + e * e))
     q_hat = qhat_casadi(tips, p.forces, p.torsion, c, p.centre, cfg.object_size, fm)
     a, a_ik = x[N_ARM:], p.x_ik[N_ARM:]
@@ -272,7 +286,7 @@ def _objective(cfg: ProblemConfig, chain: ArmHandChain, x: ca.SX, p: _Parameters
            + cfg.w_arm * ca.sumsqr(x[:N_ARM] - x_ik[:N_ARM]) + cfg.w_smooth * p.w_prev * ca.sumsqr(x - x_prev)
            + cfg.w_relax * ca.sum1(hand_w * (a - relax) ** 2) + cfg.w_finger * ca.sumsqr(a - a_ik)
            + cfg.w_coll * coll)
-    return _Terms(obj, q_hat, tips, palms, palm_dist, palm_align, palm_pen)
+    return _Terms(obj, q_hat, tips, palms, palm_dist, palm_align, palm_pen, pen)
 
 
 class GraspProblem:
@@ -297,22 +311,28 @@ class GraspProblem:
         self.qhat_fn = ca.Function("qhat", [x, p_all], [t.q_hat])
         self.tips_fn = ca.Function("tips", [x, p_all], [t.tips, t.palms])
         self.palm_fn = ca.Function("palm", [x, p_all], [t.palm_dist, t.palm_align, t.palm_pen])
+        self.tip_pen_fn = ca.Function("tip_pen", [x, p_all], [t.tip_pen])  # (1, K) m behind each plane
         self.n_capsule_points = len(caps)
         self.lbx, self.ubx = _variable_bounds(model)
         self.builds = 1  # the NLP is built exactly once per instance
 
     def params(self, torso_p: F64, torso_R: F64, x_ik: F64, x_prev: F64, w_prev: float, tgt: F64, nrm: F64,
                c: F64, forces: F64, torsion: F64, centre: F64, palm_tgt: F64 | None = None,
-               palm_nrm: F64 | None = None, palm_c: F64 | None = None) -> F64:
+               palm_nrm: F64 | None = None, palm_c: F64 | None = None, pen_pt: F64 | None = None,
+               pen_nrm: F64 | None = None) -> F64:
         """Pack one frame's parameters; ``tgt``, ``nrm`` (K, 3), ``forces``/``torsion`` (K, G, 3);
-        palm targets/normals (2, 3) and labels (2,) (default: no palm target)."""
+        palm targets/normals (2, 3) and labels (2,) (default: no palm target); the fingertips' penetration
+        planes ``pen_pt``, ``pen_nrm`` (K, 3; default: the tangent planes at the targets)."""
         c = np.asarray(c, dtype=np.float64)
+        pen_pt = np.asarray(tgt if pen_pt is None else pen_pt)
+        pen_nrm = np.asarray(nrm if pen_nrm is None else pen_nrm)
         palm_tgt = np.zeros((2, 3)) if palm_tgt is None else np.asarray(palm_tgt)
         palm_nrm = np.zeros((2, 3)) if palm_nrm is None else np.asarray(palm_nrm)
         palm_c = np.zeros(2) if palm_c is None else np.asarray(palm_c, dtype=np.float64)
         hand_on = np.array([c[:5].max(), c[5:].max()])
         parts = [torso_p, np.asarray(torso_R).reshape(-1, order="F"), x_ik, x_prev, [w_prev],
-                 np.asarray(tgt).T.reshape(-1, order="F"), np.asarray(nrm).T.reshape(-1, order="F"), c, hand_on,
+                 np.asarray(tgt).T.reshape(-1, order="F"), np.asarray(nrm).T.reshape(-1, order="F"), c,
+                 pen_pt.T.reshape(-1, order="F"), pen_nrm.T.reshape(-1, order="F"), hand_on,
                  np.asarray(forces).reshape(-1, 3).T.reshape(-1, order="F"),
                  np.asarray(torsion).reshape(-1, 3).T.reshape(-1, order="F"), centre,
                  palm_tgt.T.reshape(-1, order="F"), palm_nrm.T.reshape(-1, order="F"), palm_c]

@@ -44,7 +44,10 @@ class RefineConfig:
     tip counts as a contact for the exact Q_FC when within this distance of the surface;
     ``inject_failure``: frames whose solve is forced to fail (fault injection for tests);
     ``pass_pen_tol`` (m): a no-contact frame whose relaxed fingertips are deeper than this
-    inside the object is solved with all labels off (penetration only) and stays a pass frame."""
+    inside the object is solved with all labels off (penetration only) and stays a pass frame;
+    ``replane``: re-solves of a contact frame, each with every fingertip's penetration plane moved to
+    the object-surface point nearest the previous solve's fingertip (``grasp.problem``: the
+    tangent planes at the targets are exact only on flat faces); 0: the target planes only."""
 
     problem: ProblemConfig = field(default_factory=ProblemConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
@@ -52,6 +55,7 @@ class RefineConfig:
     tip_contact_tol: float = 0.005
     inject_failure: tuple[int, ...] = ()
     pass_pen_tol: float = 0.001
+    replane: int = 1
 
 
 @dataclass
@@ -156,9 +160,9 @@ def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, co
                 x_out[t] = res.x
             x_prev, solved_prev = x_out[t], False
             continue
-        p = prob.params(torso_p[t], torso_r[t], x_ik[t], x_prev, float(t > 0), tg.target[t], tg.normal[t], c,
-                        forces[t], torsion[t], object_pose[t, :3], tg.palm_target[t], tg.palm_normal[t],
-                        palm_c[t])
+        args = (torso_p[t], torso_r[t], x_ik[t], x_prev, float(t > 0), tg.target[t], tg.normal[t], c,
+                forces[t], torsion[t], object_pose[t, :3], tg.palm_target[t], tg.palm_normal[t], palm_c[t])
+        p = prob.params(*args)
         if t in cfg.inject_failure:
             p = p.copy()
             p[-3:] = np.nan  # a corrupt parameter: IPOPT reports an invalid number and fails
@@ -166,6 +170,15 @@ def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, co
         res = prob.solve(p, x0)
         n_solved += 1
         iters[t] = res.iterations
+        for _ in range(cfg.replane if res.ok else 0):
+            tips_t = np.asarray(prob.tips_fn(res.x, p)[0]).T  # (K, 3) world
+            _, near, out = surface_query(sdf, object_pose[t:t + 1], tips_t[None])
+            p = prob.params(*args, pen_pt=near[0], pen_nrm=out[0])
+            again = prob.solve(p, res.x)  # the same frame: fps stays frames per second
+            iters[t] += again.iterations
+            if not again.ok:
+                break
+            res = again
         solver_status[t] = res.status
         if res.ok:
             x_out[t], status[t], qhat[t] = res.x, 1, res.qhat
