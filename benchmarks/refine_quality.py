@@ -8,7 +8,8 @@ Runs ``load``, ``retarget`` and ``refine_hands`` (no Prefect, a temporary
 artifact store) on both bundled clips, prints a table of the stage metrics with
 the targets, and as its LAST line one JSON object ``{unit: {metric: value}}``.
 
-``--all``: every clip of the default ``load`` params (2 real, 18 synthetic), a
+``--all``: every clip of the project's ``dag.yaml`` (its ``load``, ``retarget`` and
+``refine_hands`` params, as ``make run`` uses them: 2 real, 18 synthetic), a
 row per clip (the refine metrics and retarget's ``penetration_frac``) and a
 per-object summary (worst clip per object). An object *holds* when every one of
 its clips has ``hold_rate`` >= 0.8. Last line:
@@ -36,6 +37,7 @@ configure_gl("osmesa")  # before mujoco is imported; only used by --render
 
 from grasp.metrics import METRIC_KEYS  # noqa: E402
 from pipeline.local import run_unit  # noqa: E402
+from pipeline.plan import build_plan, default_dag_path  # noqa: E402
 from pipeline.stage import UnitPlan  # noqa: E402
 from pipeline.store import ArtifactStore  # noqa: E402
 from schemas.refine_hands import RefinedHands  # noqa: E402
@@ -99,19 +101,23 @@ HOLDS = 0.8  # hold_rate of every clip of an object for the object to count as h
 
 
 def measure(clips: tuple[str, ...] | None, render_to: Path | None = None) -> dict[str, dict]:
-    """Refine metrics per clip (``clips`` None: every default clip), plus ``object`` and retarget's
-    ``retarget_penetration_frac``."""
+    """Refine metrics per clip, plus ``object`` and retarget's ``retarget_penetration_frac``; ``clips``
+    None: every clip of ``dag.yaml`` with its params, else these clips with the stages' default params."""
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         store = ArtifactStore(tmp)
-        lp = load.Params()
+        if clips is None:
+            dag = build_plan(default_dag_path())
+            lp, rp, fp = (dag.stage(n).params for n in ("load", "retarget", "refine_hands"))
+        else:
+            lp, rp, fp = load.Params(), retarget.Params(), refine_hands.Params()
         plans = {u.name: u for u in load.units(lp, {})}
         clips = tuple(plans) if clips is None else clips
         for i, clip in enumerate(clips):
             log.info("%d/%d %s", i + 1, len(clips), clip)
             la = run_unit(load, lp, plans[clip], {}, store, "l" * 64)
-            ra = _run(store, retarget, clip, {"load": la}, retarget.Params())
-            fa = _run(store, refine_hands, clip, {"retarget": ra, "load": la}, refine_hands.Params())
+            ra = _run(store, retarget, clip, {"load": la}, rp)
+            fa = _run(store, refine_hands, clip, {"retarget": ra, "load": la}, fp)
             results[clip] = {k: fa.metrics[k] for k in METRIC_KEYS}  # the stage's order (the manifest sorts)
             results[clip]["object"] = str(RefinedHands.read(fa, only=()).object)
             results[clip]["retarget_penetration_frac"] = float(ra.metrics["penetration_frac"])
