@@ -47,7 +47,9 @@ class RefineConfig:
     inside the object is solved with all labels off (penetration only) and stays a pass frame;
     ``replane``: re-solves of a contact frame, each with every fingertip's penetration plane moved to
     the object-surface point nearest the previous solve's fingertip (``grasp.problem``: the
-    tangent planes at the targets are exact only on flat faces); 0: the target planes only."""
+    tangent planes at the targets are exact only on flat faces), kept only when it lowers the
+    fingertip terms measured on the true surface (attraction + signed-distance penetration: on a thin
+    wall the nearest point can lie on the far face); 0: the target planes only."""
 
     problem: ProblemConfig = field(default_factory=ProblemConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
@@ -104,6 +106,13 @@ def _exact_qfc(tg: FingerTargets, tips: F64, sdf_t: F64, nrm_t: F64, object_pose
         w = generator_wrenches(tips[t, on], nrm_t[t, on], object_pose[t, :3], pcfg.object_size, pcfg.friction)
         qfc[t] = exact_qfc(w.reshape(-1, 6))
     return qfc
+
+
+def _true_tip_cost(tips: F64, sdf: F64, target: F64, label: F64, pcfg: ProblemConfig) -> float:
+    """The fingertip terms of the objective on the object's true surface: attraction of the labelled tips to
+    their targets plus penetration by the signed distance (not by a plane), weights ``la`` and ``lp``."""
+    return float(pcfg.la * (label * np.linalg.norm(tips - target, axis=1)).sum()
+                 + pcfg.lp * np.maximum(-sdf, 0.0).sum())
 
 
 def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, contact: NDArray,
@@ -172,12 +181,16 @@ def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, co
         iters[t] = res.iterations
         for _ in range(cfg.replane if res.ok else 0):
             tips_t = np.asarray(prob.tips_fn(res.x, p)[0]).T  # (K, 3) world
-            _, near, out = surface_query(sdf, object_pose[t:t + 1], tips_t[None])
-            p = prob.params(*args, pen_pt=near[0], pen_nrm=out[0])
-            again = prob.solve(p, res.x)  # the same frame: fps stays frames per second
+            d_t, near, out = surface_query(sdf, object_pose[t:t + 1], tips_t[None])
+            again = prob.solve(prob.params(*args, pen_pt=near[0], pen_nrm=out[0]), res.x)  # fps: frames, not solves
             iters[t] += again.iterations
             if not again.ok:
                 break
+            tips_a = np.asarray(prob.tips_fn(again.x, p)[0]).T
+            d_a, _, _ = surface_query(sdf, object_pose[t:t + 1], tips_a[None])
+            if _true_tip_cost(tips_a, d_a[0], tg.target[t], c, prob.cfg) >= \
+                    _true_tip_cost(tips_t, d_t[0], tg.target[t], c, prob.cfg):
+                break  # the planes moved, the true surface says no better: keep the first solve
             res = again
         solver_status[t] = res.status
         if res.ok:

@@ -45,3 +45,19 @@ def test_tip_penetration_is_measured_against_the_given_planes(prob):
     t2 = np.asarray(prob.tips_fn(x, _params(prob, x, tgt, nrm, pen_pt=plane_p, pen_nrm=plane_n))[0]).T
     np.testing.assert_array_equal(t2, tips)
 
+
+
+def test_true_tip_cost_uses_the_signed_distance_not_a_plane():
+    """The re-solve's acceptance cost: la * labelled distances to the targets + lp * depth inside the surface."""
+    from grasp.refine import _true_tip_cost
+
+    cfg = ProblemConfig(la=50.0, lp=1000.0)
+    tips = np.zeros((K, 3))
+    target = np.zeros((K, 3))
+    target[0] = (0.03, 0.04, 0.0)  # 5 cm from tip 0
+    target[1] = (0.0, 0.0, 0.01)  # 1 cm, but tip 1 is unlabelled
+    label = np.zeros(K)
+    label[0] = 1.0
+    sdf = np.full(K, 0.002)  # outside: no penetration ...
+    sdf[3] = -0.004  # ... but tip 3 is 4 mm inside
+    assert _true_tip_cost(tips, sdf, target, label, cfg) == pytest.approx(50.0 * 0.05 + 1000.0 * 0.004)
