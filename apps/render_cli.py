@@ -28,6 +28,7 @@ log = logging.getLogger(__name__)
 DagOpt = Annotated[Path | None, typer.Option("--dag", help="DAG file (default: $WEAVE_DAG or dag.yaml)")]
 ProfileOpt = Annotated[str | None, typer.Option("--profile", help="profile from dag.yaml")]
 QualityOpt = Annotated[str, typer.Option("--quality", help="auto | fast (no shadows/reflections) | full")]
+UnitOpt = Annotated[str | None, typer.Option("--unit", help="unit (reference) or, for export, an episode")]
 
 CONTACT_FORCE_N = 5.0  # a clip window opens shortly before the first frame with this much total hand force
 
@@ -222,7 +223,7 @@ def locate_trajectory(stage: str, unit: str | None, ghost: bool, dag: Path | Non
 
 def render(
     stage: Annotated[str, typer.Argument(help="stage: a reference stage (annotate, approach, ...) or export")],
-    unit: Annotated[str | None, typer.Option("--unit", help="unit (reference) or, for export, an episode")] = None,
+    unit: UnitOpt = None,
     out: Annotated[Path, typer.Option("--out", help="MP4 file to write")] = Path("render.mp4"),
     fps: Annotated[float, typer.Option("--fps", help="video frame rate")] = 25.0,
     width: Annotated[int, typer.Option("--width")] = 640,

@@ -15,12 +15,12 @@ from typing import Annotated
 
 import typer
 
-from apps.render_cli import DagOpt, ProfileOpt, _fail, locate_trajectory
+from apps.render_cli import DagOpt, ProfileOpt, UnitOpt, _fail, locate_trajectory
 
 
 def view(
     stage: Annotated[str, typer.Argument(help="stage: a reference stage (annotate, feasible, ...) or export")],
-    unit: Annotated[str | None, typer.Option("--unit", help="unit (reference) or, for export, an episode")] = None,
+    unit: UnitOpt = None,
     out: Annotated[Path, typer.Option("--out", help="Rerun recording to write (.rrd)")] = Path("view.rrd"),
     ghost: Annotated[bool, typer.Option("--ghost/--no-ghost", help="log the reference as a translucent ghost")] = True,
     forces: Annotated[bool, typer.Option("--forces/--no-forces", help="log contact forces as arrows")] = True,

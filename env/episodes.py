@@ -24,10 +24,9 @@ __all__ = ["EpisodeOutcome", "Policy", "Recorder", "run_episodes"]
 #: ``policy(actor_obs {group: (N, d)}) -> actions (N, 41)``, on the environment's device
 Policy = Callable[[dict[str, Tensor]], Tensor]
 
-#: ``record(action (N, 41), pd_target (N, 41))``: called once after the reset (zero action, the
-#: reference's first targets) and after every step (with the env state of that step)
-#: ``record(action, target, rewards)`` after the reset (``rewards`` None) and after every step (the weighted
-#: reward terms of that step, ``{term: (N,)}``, ``EnvConfig.rewards`` order).
+#: ``record(action (N, 41), pd_target (N, 41), rewards)``: called once after the reset (zero action, the
+#: reference's first targets, ``rewards`` None) and after every step (with the env state of that step and its
+#: weighted reward terms ``{term: (N,)}``, ``EnvConfig.rewards`` order)
 Recorder = Callable[[Tensor, Tensor, "dict[str, Tensor] | None"], None]
 
 
@@ -69,8 +68,7 @@ def run_episodes(env: TrackingEnv, policy: Policy, max_steps: int | None = None,
     for _ in range(limit):
         obs, r, term, trunc, info = env.step(policy(obs.actor))
         if record is not None:
-            record(env.action, env.target,
-                   {k: env.cfg.rewards[k].weight * v for k, v in info["reward_terms"].items()})
+            record(env.action, env.target, info["reward_terms"])
         r, term, trunc, t_now = r.cpu(), term.cpu(), trunc.cpu(), env.t.cpu()
         fired = {k: v.cpu() for k, v in info["terminations"].items()}
         nan = info["nan"].cpu()

@@ -26,7 +26,8 @@ One control step (50 Hz):
    observations of their pre-reset state (bootstrap values; they are computed
    only when some world was truncated), ``info["episode"]`` per-episode
    means of the finished episodes (reward-term sums, length, termination
-   fractions).
+   fractions), ``info["reward_terms"]`` the step's weighted reward terms
+   (``{term: (N,)}``, summing to the reward before the NaN mask).
 """
 
 from __future__ import annotations
@@ -301,10 +302,9 @@ class TrackingEnv:
         self.contact_lost = (self.contact_lost + 1) * lost_contact_now(ctx).long()
         ctx.contact_lost_steps = self.contact_lost
 
-        terms = {k: term(ctx) for k, term in cfg.rewards.items()}
+        terms = {k: cfg.rewards[k].weight * term(ctx) for k, term in cfg.rewards.items()}  # weighted
         reward = torch.zeros(self.num_envs, device=self.device)
-        for k, v in terms.items():
-            wv = cfg.rewards[k].weight * v
+        for k, wv in terms.items():
             reward = reward + wv
             self.ep_sums[k] += wv
         fired = {k: term(ctx) for k, term in cfg.terminations.items()}
