@@ -19,7 +19,13 @@ palm normal should point into the surface (``-normal``). For ``approach``
 frames before each contact onset the palm is led in along the normal from
 ``approach_m`` outside the onset target, so it arrives on the assigned face
 from the outside instead of being caught by the non-penetration constraints on
-the wrong side of the object.
+the wrong side of the object. The lead-in starts where the palm IS when it
+begins (`lead_in_blend`): its target blends, with a smoothstep over the lead-in
+frames, from that palm position to the approach path, so a palm that the
+scaled human arm holds far from the object (a robot shorter than the subject
+reaching for an object kept at the subject's height) is brought in over the
+lead-in instead of being pulled there in one frame (which made the IK drop the
+pelvis by 22 cm between two frames of a synthetic box pick-up).
 
 Frames: object frame = the object model's frame (the mesh frame for OMOMO
 objects), metres.
@@ -36,7 +42,8 @@ from models.objects import ObjectModel, Primitive
 from retarget.stance import runs
 from spatial.transforms import quat_conj, quat_rotate
 
-__all__ = ["PalmPlan", "plan_palm_targets", "to_object_frame", "to_world", "largest_box"]
+__all__ = ["PalmPlan", "plan_palm_targets", "lead_in_runs", "lead_in_blend", "to_object_frame", "to_world",
+           "largest_box"]
 
 F64 = NDArray[np.float64]
 
@@ -177,6 +184,31 @@ def plan_palm_targets(palm_local: F64, active: NDArray[np.bool_], obj: ObjectMod
         pos[a:b, s] = box.to_object(box.face_point(u[a:b, s], f) + standoff * box.normal_local(f))
         normal[a:b, s] = box.R @ box.normal_local(f)
     return _lead_in(PalmPlan(active, active.copy(), pos, normal, face), approach, approach_m)
+
+
+def lead_in_runs(plan: PalmPlan) -> list[tuple[int, int, int]]:
+    """``(hand, start, onset)`` of every lead-in: frames ``[start, onset)`` with a palm target before a
+    contact onset at ``onset``."""
+    out = []
+    for s in range(2):
+        lead = plan.target[:, s] & ~plan.active[:, s]
+        for a, b in runs(lead):
+            if b < len(lead) and plan.active[b, s]:
+                out.append((s, a, b))
+    return out
+
+
+def lead_in_blend(t: int, start: int, onset: int, palm0: F64, dir0: F64, target: F64, direction: F64
+                  ) -> tuple[F64, F64]:
+    """Palm target and palm direction at lead-in frame ``t`` of ``[start, onset)``: a smoothstep blend
+    from the palm's position ``palm0`` and normal ``dir0`` when the lead-in began to the planned
+    ``target`` and ``direction`` (reached at the onset). Positions in one frame, directions unit."""
+    x = (t - start + 1) / (onset - start + 1)
+    a = x * x * (3.0 - 2.0 * x)
+    p = (1.0 - a) * palm0 + a * target
+    d = (1.0 - a) * dir0 + a * direction
+    n = float(np.linalg.norm(d))
+    return p, (d / n if n > 1e-9 else direction)
 
 
 def _lead_in(plan: PalmPlan, frames: int, dist: float) -> PalmPlan:

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from models import objects
 from models.robot import names
 from retarget.config import RetargetConfig
-from retarget.contacts import PalmPlan, plan_palm_targets, to_object_frame, to_world
+from retarget.contacts import PalmPlan, lead_in_blend, lead_in_runs, plan_palm_targets, to_object_frame, to_world
 from retarget.model import IKModel, ik_model
 from retarget.reach import scale_object_height
 from retarget.solver import FrameTargets, WholeBodyIK
@@ -92,6 +92,7 @@ class ClipSolve:
         m = self.ikm.model
         self.sole_site = [int(m.site(f.sole).id) for f in t.feet]
         self.foot_body = [int(m.body(f.link).id) for f in t.feet]
+        self.palm_site = [int(m.site(h.palm_site).id) for h in t.hands]
 
     # ------------------------------------------------------------------ solve
     def _initial_qpos(self) -> F64:
@@ -99,6 +100,12 @@ class ClipSolve:
         q[:2] = self.targets.root_xy[0]
         q[3:7] = quat_from_yaw(quat_yaw(self.motion.body_quat[0, self.motion.index(self.table.root.human)]))
         return q
+
+    def _palm(self, s: int) -> tuple[F64, F64]:
+        """Hand ``s``'s palm site position and palm normal (world) in the IK's current state."""
+        d, h = self.ik.configuration.data, self.table.hands[s]
+        return d.site_xpos[self.palm_site[s]].copy(), d.site_xmat[self.palm_site[s]].reshape(3, 3) @ np.asarray(
+            h.palm_normal)
 
     def _lock(self, s: int) -> tuple[F64, F64]:
         d = self.ik.configuration.data
@@ -126,11 +133,24 @@ class ClipSolve:
         foot_lock = np.full((T, 2, 3), np.nan)
         lock_p = np.zeros((2, 3))
         lock_q = np.tile([1.0, 0, 0, 0], (2, 1))
+        leads = {(s, a): b for s, a, b in lead_in_runs(plan) if a > 0}
+        blending: dict[int, tuple[int, int, F64, F64]] = {}  # hand -> lead-in start, onset, palm, normal
         ik.reset(self._initial_qpos())
         t0, c0 = time.perf_counter(), time.thread_time()
         for t in range(T):
             ik.set_object_pose(pose[t])
             st = self.stance[t]
+            for s in range(2):
+                if (s, t) in leads:  # the palm where the previous frame left it, in the object frame
+                    p0, d0 = self._palm(s)
+                    blending[s] = (t, leads[(s, t)], to_object_frame(p0[None, None], pose[t - 1:t])[0, 0], d0)
+                if s in blending:
+                    a, b, p0, d0 = blending[s]
+                    if t >= b:
+                        del blending[s]
+                    else:
+                        p, palm_dir[t, s] = lead_in_blend(t, a, b, p0, d0, plan.pos[t, s], palm_dir[t, s])
+                        palm_world[t, s] = to_world(p[None, None], pose[t:t + 1])[0, 0]
             ft = FrameTargets(rot=tg.rot[t], rel=tg.rel[t], root_xy=tg.root_xy[t], root_z=float(tg.root_z[t]),
                               stance=st, foot_pos=lock_p, foot_quat=lock_q, contact=plan.target[t],
                               palm_pos=palm_world[t], palm_dir=palm_dir[t])

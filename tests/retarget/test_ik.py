@@ -15,7 +15,7 @@ from models import objects, qp
 from models.robot import names
 from retarget import metrics as M
 from retarget.collision import OBJECT, SELF, SoftCollision
-from retarget.contacts import plan_palm_targets
+from retarget.contacts import lead_in_blend, lead_in_runs, plan_palm_targets
 from retarget.model import ik_model, neutral_finger_qpos
 from retarget.reach import scale_object_height, search_height_factor
 from retarget.solver import FrameTargets, SolverConfig, WholeBodyIK
@@ -310,6 +310,35 @@ def test_two_handed_grasp_takes_opposite_faces():
     single = plan_palm_targets(palm, np.c_[active[:, 0], np.zeros(T, dtype=bool)], obj, standoff=0.0, approach=3)
     assert single.face[10, 0] == 5  # +z: the top face
     assert single.target[2:5, 0].all() and not single.active[2:5, 0].any() and not single.target[:2, 0].any()
+
+
+def test_lead_in_runs_end_at_each_contact_onset():
+    obj = objects.get("smallbox")
+    T = 30
+    palm = np.zeros((T, 2, 3))
+    palm[..., 2] = 0.5
+    active = np.zeros((T, 2), dtype=bool)
+    active[10:20, 0] = True
+    active[3:, 1] = True  # the right hand's lead-in is cut at frame 0
+    plan = plan_palm_targets(palm, active, obj, approach=4)
+    assert lead_in_runs(plan) == [(0, 6, 10), (1, 0, 3)]
+
+
+def test_lead_in_blend_starts_at_the_palm_and_reaches_the_plan():
+    p0, d0 = np.array([0.0, 0.0, 0.5]), np.array([1.0, 0.0, 0.0])
+    tgt, direction = np.array([0.2, 0.0, 0.1]), np.array([0.0, 0.0, -1.0])
+    start, onset = 10, 14
+    rows = [lead_in_blend(t, start, onset, p0, d0, tgt, direction) for t in range(start, onset)]
+    # smoothstep weights of (t - start + 1) / (onset - start + 1): 0.104, 0.352, 0.648, 0.896
+    x = np.arange(1, 5) / 5.0
+    a = x * x * (3 - 2 * x)
+    np.testing.assert_allclose([p for p, _ in rows], (1 - a)[:, None] * p0 + a[:, None] * tgt, atol=1e-12)
+    # directions stay unit, turn monotonically from the palm's normal to the planned one
+    dirs = np.array([d for _, d in rows])
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), 1.0, atol=1e-12)
+    assert np.all(np.diff(dirs @ direction) > 0)
+    # the step into the first lead-in frame is a fraction of the whole way (no jump to the plan)
+    assert np.linalg.norm(rows[0][0] - p0) < 0.15 * np.linalg.norm(tgt - p0)
 
 
 def test_object_height_scaling_keeps_rest_and_motion():
