@@ -156,3 +156,18 @@ def test_height_table_scaling_tracks_the_scaled_pelvis_height(load_art):
     assert np.abs(table.qpos[:, 2] - target_z).mean() < 0.06
     for r in (free, table):
         assert r.metrics["infeasible_frames"] == 0 and r.metrics["joint_limit_violations"] == 0
+
+
+def test_palm_lead_in_starts_where_the_palm_is(store):
+    """A synthetic pick-up whose scaled human arm holds the palm ~20 cm above the box when the lead-in
+    to the grip begins: the lead-in brings the palm in over its frames instead of in one (the palm
+    target used to switch on at full weight, and the IK dropped the pelvis 22 cm between two frames)."""
+    params = load.Params(source="synthetic", synthetic_objects=["largebox"], synthetic_per_object=1)
+    unit = next(u for u in load.units(params, {}) if u.name == "synth_largebox_000")
+    art = run_stage(load, store, unit, "s" * 64, params=params)[0]
+    onset = int(np.flatnonzero((np.asarray(art["contact"]) == 1).any(axis=1))[0])
+    m = _motion(art, slice(0, onset + 5))
+    res = retarget_clip(m, "largebox", RetargetConfig(object_reach="preserve"))
+    lead = slice(onset - RetargetConfig().approach_frames - 1, onset + 1)
+    step = np.abs(np.diff(res.qpos[lead, 2]))
+    assert step.max() < 0.08, step.round(3)
