@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -115,6 +116,15 @@ def _true_tip_cost(tips: F64, sdf: F64, target: F64, label: F64, pcfg: ProblemCo
                  + pcfg.lp * np.maximum(-sdf, 0.0).sum())
 
 
+def _tips_on_surface(prob: GraspProblem, p: F64, sdf, pose: F64, target: F64, label: F64, x: F64
+                     ) -> tuple[float, F64, F64]:
+    """The fingertips of solution ``x`` on the object's true surface (``pose`` (1, 7)): their
+    `_true_tip_cost`, and the nearest surface points and outward normals (K, 3), world."""
+    tips = np.asarray(prob.tips_fn(x, p)[0]).T  # (K, 3) world
+    d, near, out = surface_query(sdf, pose, tips[None])
+    return _true_tip_cost(tips, d[0], target, label, prob.cfg), near[0], out[0]
+
+
 def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, contact: NDArray,
                 joint_names: tuple[str, ...], obj, cfg: RefineConfig | None = None,
                 problem: GraspProblem | None = None) -> RefineResult:
@@ -179,19 +189,18 @@ def refine_clip(qpos36: F64, finger_qpos: F64, object_pose: F64, joints: F64, co
         res = prob.solve(p, x0)
         n_solved += 1
         iters[t] = res.iterations
+        on_surface = partial(_tips_on_surface, prob, p, sdf, object_pose[t:t + 1], tg.target[t], c)
+        if cfg.replane and res.ok:
+            cost, near, out = on_surface(res.x)
         for _ in range(cfg.replane if res.ok else 0):
-            tips_t = np.asarray(prob.tips_fn(res.x, p)[0]).T  # (K, 3) world
-            d_t, near, out = surface_query(sdf, object_pose[t:t + 1], tips_t[None])
-            again = prob.solve(prob.params(*args, pen_pt=near[0], pen_nrm=out[0]), res.x)  # fps: frames, not solves
+            again = prob.solve(prob.params(*args, pen_pt=near, pen_nrm=out), res.x)  # fps: frames, not solves
             iters[t] += again.iterations
             if not again.ok:
                 break
-            tips_a = np.asarray(prob.tips_fn(again.x, p)[0]).T
-            d_a, _, _ = surface_query(sdf, object_pose[t:t + 1], tips_a[None])
-            if _true_tip_cost(tips_a, d_a[0], tg.target[t], c, prob.cfg) >= \
-                    _true_tip_cost(tips_t, d_t[0], tg.target[t], c, prob.cfg):
-                break  # the planes moved, the true surface says no better: keep the first solve
-            res = again
+            cost_a, near_a, out_a = on_surface(again.x)
+            if cost_a >= cost:
+                break  # the planes moved, the true surface says no better: keep the previous solve
+            res, cost, near, out = again, cost_a, near_a, out_a
         solver_status[t] = res.status
         if res.ok:
             x_out[t], status[t], qhat[t] = res.x, 1, res.qhat

@@ -24,8 +24,9 @@ begins (`lead_in_blend`): its target blends, with a smoothstep over the lead-in
 frames, from that palm position to the approach path, so a palm that the
 scaled human arm holds far from the object (a robot shorter than the subject
 reaching for an object kept at the subject's height) is brought in over the
-lead-in instead of being pulled there in one frame (which made the IK drop the
-pelvis by 22 cm between two frames of a synthetic box pick-up).
+lead-in instead of being pulled there in one frame (a target switched on at full
+weight far from the palm makes the IK drop the pelvis by up to ~20 cm within a
+few frames on a synthetic box pick-up).
 
 Frames: object frame = the object model's frame (the mesh frame for OMOMO
 objects), metres.

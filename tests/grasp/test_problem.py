@@ -46,7 +46,6 @@ def test_tip_penetration_is_measured_against_the_given_planes(prob):
     np.testing.assert_array_equal(t2, tips)
 
 
-
 def test_true_tip_cost_uses_the_signed_distance_not_a_plane():
     """The re-solve's acceptance cost: la * labelled distances to the targets + lp * depth inside the surface."""
     from grasp.refine import _true_tip_cost

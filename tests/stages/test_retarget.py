@@ -160,8 +160,8 @@ def test_height_table_scaling_tracks_the_scaled_pelvis_height(load_art):
 
 def test_palm_lead_in_starts_where_the_palm_is(store):
     """A synthetic pick-up whose scaled human arm holds the palm ~20 cm above the box when the lead-in
-    to the grip begins: the lead-in brings the palm in over its frames instead of in one (the palm
-    target used to switch on at full weight, and the IK dropped the pelvis 22 cm between two frames)."""
+    to the grip begins: the lead-in brings the palm in over its frames instead of in one (a palm target
+    switched on at full weight there makes the IK drop the pelvis 13 cm in one frame)."""
     params = load.Params(source="synthetic", synthetic_objects=["largebox"], synthetic_per_object=1)
     unit = next(u for u in load.units(params, {}) if u.name == "synth_largebox_000")
     art = run_stage(load, store, unit, "s" * 64, params=params)[0]
