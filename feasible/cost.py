@@ -41,6 +41,7 @@ class CostContext:
     act_qpos: NDArray[np.int64]  # qpos address of each actuator's joint
     object_qpos: int
     contact_adr: int  # start of the hand contact sensor blocks in sensordata
+    hand_weight: F64 | None = None  # (n, 2) 1 where a hand is expected on the object, ramping to 0 around it
     lost_steps: int = 0  # consecutive executed control steps with every expected hand off the object
     n_body: int = len(names.BODY_JOINTS)
 
@@ -98,6 +99,27 @@ def object_orientation(ctx: CostContext) -> F64:
     return _angle(ctx.view.qpos[..., o + 3:o + 7], ctx.object_quat) ** 2
 
 
+def _in_object_frame(p: F64, pos: F64, quat: F64) -> F64:
+    """Points ``p (..., k, 3)`` (world) in the frame of an object at ``pos (..., 3)``, ``quat (..., 4)``."""
+    w, u = quat[..., None, :1], -quat[..., None, 1:]  # the conjugate rotates world into the object frame
+    v = p - pos[..., None, :]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def hand_object(ctx: CostContext) -> F64:
+    """Squared error (m^2) of each wrist's position in the object's frame against the reference's (the
+    hand where the reference holds the object, wherever the object went), weighted by
+    ``ctx.hand_weight`` and summed over the hands; 0 without weights."""
+    if ctx.hand_weight is None:
+        return np.zeros(ctx.view.qpos.shape[:-1])
+    o, wr = ctx.object_qpos, list(WRISTS)
+    q = ctx.view.qpos
+    mine = _in_object_frame(ctx.view.link_pos[..., wr, :], q[..., o:o + 3], q[..., o + 3:o + 7])
+    ref = _in_object_frame(ctx.link_pos[:, wr, :], ctx.object_pos, ctx.object_quat)
+    return np.sum(ctx.hand_weight * np.sum((mine - ref) ** 2, axis=-1), axis=-1)
+
+
 def hand_touching(ctx: CostContext) -> NDArray[np.bool_]:
     """(B, n, 2): whether any link of each hand touches the object (hand contact sensors)."""
     n_links = len(names.HAND_CONTACT_LINKS)
@@ -147,6 +169,7 @@ def default_cost() -> dict[str, CostTerm]:
         "centre_of_mass": CostTerm(centre_of_mass, 30.0),
         "object_position": CostTerm(object_position, 20.0),
         "object_orientation": CostTerm(object_orientation, 2.0),
+        "hand_object": CostTerm(hand_object, 200.0),
         "missing_contact": CostTerm(missing_contact, 0.05),
         "failure": CostTerm(failure, 1e3),
     }

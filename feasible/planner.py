@@ -46,7 +46,7 @@ from feasible.cost import CostContext, CostTerm, default_cost, evaluate, failure
 from feasible.execution import Execution, f32, initial_state
 from feasible.feedforward import FeedforwardConfig, feedforward_targets
 from feasible.rollouts import PlanningModel, Rollouts, SensorView, planning_model
-from feasible.squeeze import SqueezeConfig, squeeze_offsets
+from feasible.squeeze import SqueezeConfig, contact_ramp, squeeze_offsets
 from feasible.target import PlanTarget
 from models.robot import names
 
@@ -106,6 +106,8 @@ class PlannerConfig:
     #: weight of the residuals' own cost, per rad^2 summed over knots and joints (keeps them near zero
     #: where tracking does not need them: without it the shifted mean drifts like a random walk)
     residual_weight: float = 0.5
+    #: the hand-object term's weight ramps from 0 to 1 over this long before a contact (and back after it)
+    hand_ramp_s: float = 0.3
     #: cost weights overriding `feasible.cost.default_cost` (name -> weight; 0 removes a term)
     cost_weights: dict[str, float] = field(default_factory=dict)
 
@@ -156,6 +158,7 @@ class Planner:
     def __init__(self, cfg: PlannerConfig | None = None) -> None:
         self.cfg = cfg or PlannerConfig()
         self.terms = self.cfg.cost_terms()
+        self._hand_weights: tuple[PlanTarget, F64] | None = None
 
     # ---- pieces --------------------------------------------------------------------
     def base_targets(self, pm: PlanningModel, target: PlanTarget) -> F64:
@@ -196,11 +199,21 @@ class Planner:
         lo, hi = self._lo, self._hi
         return f32(np.clip(u, lo, hi))
 
+    def _hand_weight(self, target: PlanTarget) -> F64:
+        """``(T, 2)`` weights of the hand-object cost: 1 on the frames where the reference expects each hand
+        on the object, falling linearly to 0 within ``hand_ramp_s`` of them (computed once per target)."""
+        if self._hand_weights is None or self._hand_weights[0] is not target:
+            frames = int(round(self.cfg.hand_ramp_s * target.fps))
+            w = np.stack([contact_ramp(target.hand_expected[:, k], frames) for k in range(2)], axis=1)
+            self._hand_weights = (target, w)
+        return self._hand_weights[1]
+
     def _context(self, view: SensorView, target: PlanTarget, com: F64, t: int, n: int, pm: PlanningModel,
                  lost_steps: int) -> CostContext:
         """The cost context of rollouts starting after frame ``t`` (their steps are frames ``t+1 ..``)."""
         rows = np.minimum(t + 1 + np.arange(n), target.frames - 1)
-        return CostContext(view=view, root_pos=target.root_pos[rows], root_quat=target.root_quat[rows],
+        return CostContext(hand_weight=self._hand_weight(target)[rows],
+                           view=view, root_pos=target.root_pos[rows], root_quat=target.root_quat[rows],
                            link_pos=target.link_pos[rows], joint_pos=target.joint_pos[rows], com=com[rows],
                            object_pos=target.object_pos[rows], object_quat=target.object_quat[rows],
                            hand_expected=target.hand_expected[rows], act_qpos=pm.index.act_qpos,

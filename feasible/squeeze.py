@@ -30,7 +30,7 @@ from models.geometry.sdf import object_sdf
 from models.robot import names
 from spatial.transforms import quat_conj, quat_rotate
 
-__all__ = ["SqueezeConfig", "squeeze_offsets"]
+__all__ = ["SqueezeConfig", "contact_ramp", "squeeze_offsets"]
 
 F64 = NDArray[np.float64]
 _ARM = {s: tuple(j for j in names.ARM_JOINTS if j.startswith(s)) for s in names.SIDES}
@@ -46,7 +46,7 @@ class SqueezeConfig:
     ramp_s: float = 0.2
 
 
-def _ramp(on: NDArray[np.bool_], frames: int) -> F64:
+def contact_ramp(on: NDArray[np.bool_], frames: int) -> F64:
     """1 on contact frames, falling linearly to 0 within ``frames`` of them."""
     idx = np.flatnonzero(on)
     if idx.size == 0:
@@ -71,7 +71,7 @@ def squeeze_offsets(pm: PlanningModel, target: PlanTarget, cfg: SqueezeConfig | 
         on = target.hand_expected[:, k]
         if not on.any():
             continue
-        weight = _ramp(on, frames)
+        weight = contact_ramp(on, frames)
         arm = np.array([act[j] for j in _ARM[side]])
         dofs = ix.act_qvel[arm]
         kp = ix.kp[arm]

@@ -42,7 +42,7 @@ class RetargetConfig:
     reach_steps: int = 5
     palm_standoff_m: float = 0.012
     face_inset_m: float = 0.03
-    approach_frames: int = 10
+    approach_frames: int = 16
     approach_m: float = 0.10
     solver: SolverConfig = field(default_factory=SolverConfig)
     stance: StanceConfig = field(default_factory=StanceConfig)

@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from models import qp
 from models.robot import names
+from retarget.balance import SupportRows
 from retarget.collision import SoftCollision
 from retarget.model import IKModel
 from retarget.tasks import FrameRef, TaskStack
@@ -60,6 +61,8 @@ class SolverConfig:
         settle_iters: maximum QP steps for the first frame (no speed limits, no acceleration term).
         settle_tol: first-frame convergence threshold.
         collisions: soft non-penetration rows on or off.
+        balance: in double support, soft rows keeping the centre of mass over the feet
+            (`retarget.balance`; needs the table's ``balance`` section).
         root_height: ``"free"`` (height from ground contact) or ``"target"`` (``FrameTargets.root_z``).
         lm_damping: global Levenberg-Marquardt damping on the QP diagonal.
         step_max: trust region of one QP step on joints and root rotation (rad).
@@ -77,6 +80,7 @@ class SolverConfig:
     settle_iters: int = 150
     settle_tol: float = 1e-5
     collisions: bool = True
+    balance: bool = True
     root_height: str = "free"
     lm_damping: float = 1e-6
     step_max: float = 0.2
@@ -216,6 +220,9 @@ class WholeBodyIK:
                     g = np.concatenate(geoms) if geoms else np.zeros(0, dtype=np.int64)
                     self._skip_masks[(l_on, r_on)] = self.collision.floor_pairs(g)
         self._rho = (t.collision.slack_quadratic, t.collision.slack_linear)
+        self.support = (SupportRows(m, m.body(root.robot).id, tuple(m.body(f.link).id for f in t.feet), t.balance)
+                        if self.cfg.balance and t.balance is not None else None)
+        self._balance_on = False
 
         self._skip: NDArray[np.bool_] | None = None
         self._dq = np.zeros(nv)
@@ -267,6 +274,7 @@ class WholeBodyIK:
         # stance feet are held by their foot terms: their capsules skip the floor rows
         held = tuple(bool(tg.stance[s]) and not tg.foot_xy_free for s in range(2))
         self._skip = self._skip_masks.get(held)
+        self._balance_on = self.support is not None and all(held)
 
     def _set_pass(self, p: int, tg: FrameTargets) -> None:
         """Term costs of pass ``p`` (0: orientation first, 1: position refinement)."""
@@ -291,11 +299,15 @@ class WholeBodyIK:
     # ------------------------------------------------------------------ solving
     def joint_bounds(self) -> tuple[F64, F64]:
         """Bounds on the active-DoF step from the joint ranges (mink ``ConfigurationLimit``:
-        ``gain * (q_min - q) <= dq <= gain * (q_max - q)`` on hinges; the root is unbounded)."""
+        ``gain * (q_min - q) <= dq <= gain * (q_max - q)`` on hinges) and the table's pelvis height cap
+        (``pelvis_max_height_m``: the root's world-z step may not take it above; otherwise the root is
+        unbounded)."""
         q = self.configuration.data.qpos
         n = self.act.size
         lb = np.full(n, -np.inf)
         ub = np.full(n, np.inf)
+        if self.ikm.table.pelvis_max_height_m is not None:  # free-joint dq[2] is the world z velocity
+            ub[2] = self.ikm.table.pelvis_max_height_m - q[2]
         qb = q[self._lim_qpos]
         lb[6:] = self.climit.gain * (self._lim_lo - qb)
         ub[6:] = self.climit.gain * (self._lim_hi - qb)
@@ -319,20 +331,25 @@ class WholeBodyIK:
         lb, ub = self.joint_bounds()
         lb = np.maximum(np.maximum(lb, lb_v - moved), -trust * self._trust)
         ub = np.minimum(np.minimum(ub, ub_v - moved), trust * self._trust)
+        ub[2] = max(ub[2], lb[2])  # a pelvis above its cap comes down as fast as the step limits allow
         if self.collision is not None:
             rows = self.collision.rows(cfg.data, self.act, skip=self._skip)
             A, b = rows.A, rows.b
         else:
             A, b = np.zeros((0, self.act.size)), np.zeros(0)
+        k_col = b.size
+        if self._balance_on:
+            A2, b2 = self.support.rows(cfg.data, self.act)
+            A, b = np.vstack([A, A2]), np.concatenate([b, b2])
         res = qp.solve(H, c, lb, ub, A, b, *self._rho)
         if not res.ok:
-            return 0.0, False, 0.0, b.size
+            return 0.0, False, 0.0, k_col
         self._dq[:] = 0.0
         self._dq[self.act] = res.dq
         mujoco.mj_integratePos(self.model, cfg.data.qpos, self._dq, 1.0)
         cfg.update()
         moved += res.dq
-        return float(np.abs(res.dq).max()), True, float(res.slack.max(initial=0.0)), b.size
+        return float(np.abs(res.dq).max()), True, float(res.slack[:k_col].max(initial=0.0)), k_col
 
     def solve(self, tg: FrameTargets, settle: bool = False) -> FrameResult:
         """Solve one frame from the current state (warm start). ``settle``: first frame of a motion

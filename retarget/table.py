@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from models.assets import data_file
+from retarget.balance import SupportConfig
 
 __all__ = [
     "DEFAULT_TABLE",
@@ -129,6 +130,8 @@ class RetargetTable:
     regularization: dict[str, float]
     velocity_limits: dict[str, float]
     collision: CollisionMargins
+    pelvis_max_height_m: float | None = None
+    balance: SupportConfig | None = None
 
     @property
     def root(self) -> FrameMap:
@@ -231,7 +234,33 @@ def load_table(path: Path = DEFAULT_TABLE) -> RetargetTable:
         regularization={k: float(v) for k, v in _require(raw, "regularization", w).items()},
         velocity_limits={k: float(v) for k, v in _require(raw, "velocity_limits", w).items()},
         collision=margins,
+        pelvis_max_height_m=_max_height(raw.get("pelvis_max_height_m"), f"{w}: pelvis_max_height_m"),
+        balance=_balance(raw.get("balance"), f"{w}: balance"),
     )
+
+
+def _balance(v, where: str) -> SupportConfig | None:
+    if v is None:
+        return None
+    try:
+        cfg = SupportConfig(**{k: float(x) for k, x in dict(v).items()})
+    except (TypeError, ValueError) as e:
+        raise TableError(f"{where}: expected heel_x, toe_x, half_width, margin [, gain] in metres ({e})") from None
+    if not (cfg.heel_x < cfg.toe_x and cfg.half_width > 0 and cfg.margin >= 0 and cfg.gain > 0):
+        raise TableError(f"{where}: needs heel_x < toe_x, half_width > 0, margin >= 0 and gain > 0, got {v!r}")
+    return cfg
+
+
+def _max_height(v, where: str) -> float | None:
+    if v is None:
+        return None
+    try:
+        h = float(v)
+    except (TypeError, ValueError):
+        raise TableError(f"{where}: expected a height in metres, got {v!r}") from None
+    if not np.isfinite(h) or h <= 0:
+        raise TableError(f"{where}: expected a positive height in metres, got {v!r}")
+    return h
 
 
 def _has(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> bool:

@@ -126,10 +126,10 @@ types:
 # Phase durations (s), sampled per clip.
 timing:
   stand: [0.3, 0.5]        # standing still, facing the object
-  reach: [0.8, 1.1]        # bend and bring the hands to the grasp regions
+  reach: [1.5, 1.9]        # bend (a deep squat for an object on the floor) and bring the hands to the grasp regions
   grip: [0.2, 0.3]         # fingers close on the surface (hands in contact)
-  lift: [0.6, 0.9]
-  place: [0.7, 1.0]
+  lift: [1.3, 1.6]         # a steady lift: the hands hold the object only by squeeze and friction
+  place: [1.2, 1.5]
   release: [0.25, 0.4]     # fingers open, palms back off the surface
   retreat: [0.45, 0.65]    # arms back down and stand up, then the step back
   end: [0.2, 0.4]
@@ -137,17 +137,19 @@ timing:
   pregrasp_gap: 0.06       # palm distance from the surface at the pre-grasp pose (m)
   reach_bulge: 0.06        # the reach path bows out this far along the surface normal (m)
   retreat_gap: 0.08        # palm distance from the surface after the release (m)
-  max_duration: 10.0       # s: the carry is shortened (fewer steps) to keep clips this long at most
-  min_carry: 1.0           # m: ... but never below this
+  max_duration: 10.0       # s: the carry is shortened (fewer steps) to keep clips this long where it can
+  min_carry: 1.0           # m: ... but never below this (at the careful carry pace every default clip
+                           # carries 1.0 m and lasts 11-13 s)
   floor_clearance: 0.24    # m: lowest point of a carried object above the floor (clears feet and shins)
 
-# Carry: a flat-footed walking gait along a straight line.
+# Carry: a flat-footed walking gait along a straight line; a careful walk with a bulky object held
+# out front (0.4-0.5 m/s for a 1.75 m subject; the robot's own walk-up walks at 0.35 m/s).
 carry:
   distance: [1.0, 3.0]     # object travel (m)
   turn: [-50, 50]          # walking direction relative to the facing (deg)
-  step_length: [0.20, 0.24] # H
-  single_support: [0.38, 0.45]
-  double_support: [0.10, 0.14]
+  step_length: [0.14, 0.17] # H
+  single_support: [0.45, 0.55]
+  double_support: [0.12, 0.16]
   clearance: [0.05, 0.07]  # swing foot lift (m)
   stance_width: 0.10       # H: distance between the ankles while walking
   sway: 0.45               # fraction of the way the pelvis shifts toward the stance foot

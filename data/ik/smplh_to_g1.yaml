@@ -18,6 +18,15 @@ schema: weave.ik.table/1
 source: smplh_52
 robot: g1_29dof_inspire
 robot_height_m: 1.32
+# Optional: `pelvis_max_height_m: <m>`, the highest pelvis (m above the floor) the IK may use, a hard
+# bound on the root height (docs/stages.md, "retarget"). Off: with 0.775 m the stance soles stayed on the
+# floor in the carry walks, but the standing seam frames of 13 of the 18 synthetic clips then failed the
+# walk-up's ZMP gate (docs/stages.md, "retarget").
+
+# Static balance while both feet are in stance (retarget.balance): the robot's centre of mass stays over
+# the rectangle the two soles span, `margin` inside it. The sole's extent in its ankle-roll link frame
+# (m): the simulation's four contact spheres (radius 0.01) sit at x = -0.05 and 0.125, y = +-0.022.
+balance: {heel_x: -0.06, toe_x: 0.135, half_width: 0.032, margin: 0.03}
 
 # Robot joint angles (rad) that reproduce the SMPL-H rest pose: arms out and
 # ~17 deg below horizontal (the SMPL-H template's upper-arm slope), elbows

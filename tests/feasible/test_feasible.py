@@ -8,7 +8,7 @@ import pytest
 
 from annotate.standing import standing_reference
 from env.references import ReferenceBank
-from feasible.cost import CostContext, failure, root_position
+from feasible.cost import CostContext, failure, hand_object, root_position
 from feasible.feedforward import FeedforwardConfig, feedforward_targets
 from feasible.planner import Planner, PlannerConfig, initial_state
 from feasible.rollouts import Rollouts, SensorView, planning_model
@@ -105,6 +105,42 @@ def test_cost_terms_against_hand_computation(target):
     np.testing.assert_allclose(root_position(ctx), [[0, 0, 0], [0.01, 0.04, 0.09]])
     # pelvis 0.3 m off (> 0.25): failed from that step on
     np.testing.assert_array_equal(failure(ctx), [[0, 0, 0], [0, 0, 1]])
+
+
+def test_hand_object_term_is_the_wrist_error_in_the_object_frame():
+    """Two rollouts, one step: the object turned 90 deg about z and moved; in rollout 0 the wrists moved
+    with it (no error), in rollout 1 the left wrist stayed where the reference had it."""
+    from env.context import WRISTS
+    from spatial.transforms import quat_from_axis_angle
+
+    nl = len(names.TRACKED_LINKS)
+    ref_links = np.zeros((1, nl, 3))
+    ref_links[0, list(WRISTS)] = [[0.3, 0.2, 0.9], [0.3, -0.2, 0.9]]
+    ref_obj, ref_q = np.array([[0.4, 0.0, 0.8]]), np.array([[1.0, 0, 0, 0]])
+    turn = quat_from_axis_angle([0.0, 0.0, np.pi / 2])
+    obj = np.array([1.0, 0.5, 0.85])
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # the same turn as a matrix
+    moved = obj + (ref_links[0, list(WRISTS)] - ref_obj[0]) @ R.T
+    q = np.zeros((2, 1, 67))
+    q[..., 3] = 1.0
+    q[..., 60:63] = obj
+    q[..., 63:67] = turn
+    view = _view(q, nl)
+    view.link_pos[0, 0, list(WRISTS)] = moved
+    view.link_pos[1, 0, list(WRISTS)] = [ref_links[0, WRISTS[0]], moved[1]]
+    ctx = CostContext(view=view, root_pos=np.zeros((1, 3)), root_quat=np.array([[1.0, 0, 0, 0]]),
+                      link_pos=ref_links, joint_pos=np.zeros((1, 41)), com=np.zeros((1, 3)), object_pos=ref_obj,
+                      object_quat=ref_q, hand_expected=np.ones((1, 2), bool), act_qpos=np.arange(7, 48),
+                      object_qpos=60, contact_adr=0, hand_weight=np.array([[1.0, 0.5]]))
+    mine = R.T @ (ref_links[0, WRISTS[0]] - obj)  # the stale left wrist in the turned object's frame
+    want = np.sum((mine - (ref_links[0, WRISTS[0]] - ref_obj[0])) ** 2)
+    np.testing.assert_allclose(hand_object(ctx), [[0.0], [want]], atol=1e-12)
+    view.link_pos[1, 0, WRISTS[0]] = moved[0]
+    view.link_pos[1, 0, WRISTS[1]] = ref_links[0, WRISTS[1]]  # now the right one (weight 0.5) is stale
+    mine = R.T @ (ref_links[0, WRISTS[1]] - obj)
+    want = 0.5 * np.sum((mine - (ref_links[0, WRISTS[1]] - ref_obj[0])) ** 2)
+    np.testing.assert_allclose(hand_object(ctx)[1], [want], atol=1e-12)
+    assert np.all(hand_object(CostContext(**{**ctx.__dict__, "hand_weight": None})) == 0.0)
 
 
 def test_planner_is_deterministic_and_executes_its_controls(target):

@@ -14,6 +14,7 @@ import yaml
 from models import objects, qp
 from models.robot import names
 from retarget import metrics as M
+from retarget.balance import SupportConfig, support_rectangle
 from retarget.collision import OBJECT, SELF, SoftCollision
 from retarget.contacts import lead_in_blend, lead_in_runs, plan_palm_targets
 from retarget.model import ik_model, neutral_finger_qpos
@@ -120,9 +121,10 @@ def test_neutral_fingers_are_open_and_in_range(ikm):
 # --------------------------------------------------------------------------- solver
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_ik_recovers_joints_from_fk_targets(ikm, seed):
+    """Exact recovery of a random pose (some of which a robot could not stand in: the balance rows off)."""
     q_true = _random_pose(ikm, seed)
     tg = _fk_targets(ikm, q_true)
-    ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False, posture_scale=0.0))
+    ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False, posture_scale=0.0, balance=False))
     start = _far_object(ikm, ikm.qpos0)
     start[:2] = q_true[:2]
     ik.reset(start)
@@ -132,7 +134,7 @@ def test_ik_recovers_joints_from_fk_targets(ikm, seed):
     assert err.max() < 1e-3, names.BODY_JOINTS[int(err.argmax())]
     assert np.abs(r.qpos[:3] - q_true[:3]).max() < 1e-4  # the pelvis height comes from the feet alone
     # the production posture pull biases a reachable pose only slightly
-    ik2 = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
+    ik2 = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False, balance=False))
     ik2.reset(start)
     assert np.abs(ik2.solve(tg, settle=True).qpos[ikm.body_qpos] - q_true[ikm.body_qpos]).max() < 5e-3
 
@@ -172,6 +174,162 @@ def test_speed_limits_bound_each_frame(ikm):
         dq = np.abs(q[ikm.body_qpos] - prev[ikm.body_qpos])
         assert np.all(dq <= ik.vmax[6:] / 30.0 + 1e-9)
         prev = q
+
+
+def _straight_legs(ikm):
+    """The home pose with straight legs, soles flat on the floor (pelvis 0.79 m up), object far away."""
+    m = ikm.model
+    q = _far_object(ikm, ikm.qpos0)
+    for j in names.BODY_JOINTS:
+        if any(k in j for k in ("hip_pitch", "knee", "ankle_pitch")):
+            q[m.jnt_qposadr[m.joint(j).id]] = 0.0
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    q[2] -= min(d.site_xpos[m.site(f.sole).id][2] for f in ikm.table.feet)
+    return q
+
+
+CAP = 0.775
+
+
+@pytest.fixture(scope="module")
+def capped(tmp_path_factory):
+    """The IK model with the default table plus ``pelvis_max_height_m: CAP``."""
+    raw = yaml.safe_load(DEFAULT_TABLE.read_text())
+    raw["pelvis_max_height_m"] = CAP
+    p = tmp_path_factory.mktemp("table") / "capped.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    return ik_model("largebox", p)
+
+
+def test_pelvis_cap_bounds_the_root_height(ikm, capped):
+    """Targets of a straight-legged stance (pelvis 0.79 m): with a cap every solved frame keeps the pelvis
+    at or below it (a hard bound on the root's z step, equal to ``cap - z``); the same solve with the
+    default table (no cap) goes up to the targets' height."""
+    assert capped.table.pelvis_max_height_m == CAP and ikm.table.pelvis_max_height_m is None
+    q_true = _straight_legs(ikm)
+    assert q_true[2] > CAP + 0.01
+    tg = _fk_targets(ikm, q_true)
+
+    def solve(model):
+        ik = WholeBodyIK(model, 30.0, SolverConfig(collisions=False))
+        start = q_true.copy()
+        start[2] = 0.70
+        ik.reset(start)
+        ik.solve(tg, settle=True)
+        heights = [ik.solve(tg).qpos[2] for _ in range(5)]
+        return ik, np.array(heights)
+
+    ik, z = solve(capped)
+    assert np.all(z <= CAP + 1e-9) and z[-1] > CAP - 0.005
+    lb, ub = ik.joint_bounds()
+    assert ub[2] == pytest.approx(CAP - ik.qpos[2], abs=1e-12) and np.isinf(lb[2])
+    free, z_free = solve(ikm)
+    assert np.isinf(free.joint_bounds()[1][2])
+    assert z_free[-1] == pytest.approx(q_true[2], abs=0.005)
+
+
+def test_a_pelvis_above_the_cap_comes_down_within_the_step_limits(capped):
+    ik = WholeBodyIK(capped, 30.0, SolverConfig(collisions=False))
+    q = _straight_legs(capped)
+    q[2] += 0.05  # above the cap, and above what the targets ask
+    ik.reset(q)
+    tg = _fk_targets(capped, q)
+    ik.solve(tg, settle=True)  # no speed limits on a settled first frame: straight to the cap
+    assert ik.qpos[2] == pytest.approx(CAP, abs=1e-9)
+
+
+def test_pelvis_cap_must_be_a_positive_height(tmp_path):
+    raw = yaml.safe_load(DEFAULT_TABLE.read_text())
+    p = tmp_path / "bad_cap.yaml"
+    for bad in ("high", -0.5):
+        raw["pelvis_max_height_m"] = bad
+        p.write_text(yaml.safe_dump(raw))
+        load_table.cache_clear()
+        with pytest.raises(TableError, match="pelvis_max_height_m"):
+            load_table(p)
+    load_table.cache_clear()
+
+
+def test_support_rectangle_of_two_feet():
+    cfg = SupportConfig(heel_x=-0.06, toe_x=0.135, half_width=0.032, margin=0.03)
+    pos = np.array([[0.0, 0.1, 0.03], [0.1, -0.1, 0.03]])
+    axes, lo, hi = support_rectangle(pos, np.zeros(2), cfg)
+    np.testing.assert_allclose(axes, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(lo, [-0.06 + 0.03, -0.1 - 0.032 + 0.03], atol=1e-12)
+    np.testing.assert_allclose(hi, [0.1 + 0.135 - 0.03, 0.1 + 0.032 - 0.03], atol=1e-12)
+    # the same feet turned by 30 deg about a point: the same bounds along the turned axes, shifted
+    a = np.deg2rad(30.0)
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    pos2 = pos.copy()
+    pos2[:, :2] = pos[:, :2] @ R.T + [1.0, 2.0]
+    axes2, lo2, hi2 = support_rectangle(pos2, np.full(2, a), cfg)
+    np.testing.assert_allclose(axes2, axes @ R.T, atol=1e-12)
+    shift = axes2 @ [1.0, 2.0]
+    np.testing.assert_allclose(lo2, lo + shift, atol=1e-12)
+    np.testing.assert_allclose(hi2, hi + shift, atol=1e-12)
+    # a margin wider than the rectangle leaves its middle
+    axes3, lo3, hi3 = support_rectangle(pos, np.zeros(2), replace(cfg, margin=0.5))
+    np.testing.assert_allclose(lo3, hi3)
+
+
+def test_balance_rows_linearise_the_centre_of_mass(ikm):
+    ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
+    q = _random_pose(ikm, 7)
+    ik.reset(q)
+    d = ik.configuration.data
+    sup = ik.support
+    A, b = sup.rows(d, ik.act)
+    axes, lo, hi = sup.bounds(d)
+    c0 = axes @ sup.com(d)[:2]
+    np.testing.assert_allclose(b, sup.cfg.gain * np.r_[hi - c0, c0 - lo], atol=1e-12)
+    dq = np.random.default_rng(0).normal(scale=1e-4, size=ik.act.size)
+    full = np.zeros(ikm.model.nv)
+    full[ik.act] = dq
+    q1 = d.qpos.copy()
+    mujoco.mj_integratePos(ikm.model, q1, full, 1.0)
+    ik.configuration.update(q1)
+    c1 = axes @ sup.com(ik.configuration.data)[:2]  # the rectangle itself moved a little too: use the old axes
+    np.testing.assert_allclose(A[:2] @ dq, c1 - c0, atol=1e-7)
+
+
+def test_balance_keeps_the_centre_of_mass_over_the_feet(ikm):
+    """Targets of a pose leaning back with the arms behind (its CoM behind the heels): with the balance
+    rows every solved frame ends with the CoM inside the support rectangle; without them it stays out."""
+    m = ikm.model
+    q = _straight_legs(ikm)
+    for j, v in (("waist_pitch_joint", -0.5), ("left_shoulder_pitch_joint", 1.5),
+                 ("right_shoulder_pitch_joint", 1.5)):
+        q[m.jnt_qposadr[m.joint(j).id]] = v
+    tg = _fk_targets(ikm, q)
+    support = WholeBodyIK(ikm, 30.0).support
+
+    def outside(cfg):
+        ik = WholeBodyIK(ikm, 30.0, cfg)
+        ik.reset(q)
+        ik.solve(tg, settle=True)
+        for _ in range(5):
+            ik.solve(tg)
+        d = ik.configuration.data
+        axes, lo, hi = support.bounds(d)
+        c = axes @ support.com(d)[:2]
+        return float(max(np.max(lo - c), np.max(c - hi)))
+
+    assert outside(SolverConfig(collisions=False, balance=False)) > 0.01
+    assert outside(SolverConfig(collisions=False)) <= 1e-3
+
+
+def test_balance_section_errors_name_the_problem(tmp_path):
+    raw = yaml.safe_load(DEFAULT_TABLE.read_text())
+    p = tmp_path / "bad_balance.yaml"
+    for bad in ({"heel_x": 0.2, "toe_x": 0.1, "half_width": 0.03, "margin": 0.0}, {"heel_x": "back"}):
+        raw["balance"] = bad
+        p.write_text(yaml.safe_dump(raw))
+        load_table.cache_clear()
+        with pytest.raises(TableError, match="balance"):
+            load_table(p)
+    load_table.cache_clear()
 
 
 def test_joint_bounds_match_mink_configuration_limit(ikm):
