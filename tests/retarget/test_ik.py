@@ -240,16 +240,21 @@ def test_a_pelvis_above_the_cap_comes_down_within_the_step_limits(capped):
     assert ik.qpos[2] == pytest.approx(CAP, abs=1e-9)
 
 
-def test_pelvis_cap_must_be_a_positive_height(tmp_path):
+@pytest.mark.parametrize("key, bad", [
+    ("pelvis_max_height_m", "high"), ("pelvis_max_height_m", -0.5),
+    ("balance", {"heel_x": 0.2, "toe_x": 0.1, "half_width": 0.03, "margin": 0.0}), ("balance", {"heel_x": "back"}),
+])
+def test_optional_table_sections_name_the_problem(tmp_path, key, bad):
     raw = yaml.safe_load(DEFAULT_TABLE.read_text())
-    p = tmp_path / "bad_cap.yaml"
-    for bad in ("high", -0.5):
-        raw["pelvis_max_height_m"] = bad
-        p.write_text(yaml.safe_dump(raw))
-        load_table.cache_clear()
-        with pytest.raises(TableError, match="pelvis_max_height_m"):
-            load_table(p)
+    raw[key] = bad
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(raw))
     load_table.cache_clear()
+    try:
+        with pytest.raises(TableError, match=key):
+            load_table(p)
+    finally:
+        load_table.cache_clear()
 
 
 def test_support_rectangle_of_two_feet():
@@ -318,18 +323,6 @@ def test_balance_keeps_the_centre_of_mass_over_the_feet(ikm):
 
     assert outside(SolverConfig(collisions=False, balance=False)) > 0.01
     assert outside(SolverConfig(collisions=False)) <= 1e-3
-
-
-def test_balance_section_errors_name_the_problem(tmp_path):
-    raw = yaml.safe_load(DEFAULT_TABLE.read_text())
-    p = tmp_path / "bad_balance.yaml"
-    for bad in ({"heel_x": 0.2, "toe_x": 0.1, "half_width": 0.03, "margin": 0.0}, {"heel_x": "back"}):
-        raw["balance"] = bad
-        p.write_text(yaml.safe_dump(raw))
-        load_table.cache_clear()
-        with pytest.raises(TableError, match="balance"):
-            load_table(p)
-    load_table.cache_clear()
 
 
 def test_joint_bounds_match_mink_configuration_limit(ikm):
