@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from env.context import ANKLES, WRISTS
 from feasible.rollouts import SensorView
 from models.robot import names
+from spatial.transforms import quat_conj, quat_rotate
 
 __all__ = ["CostContext", "CostTerm", "default_cost", "evaluate", "failure", "hand_touching"]
 
@@ -101,10 +102,7 @@ def object_orientation(ctx: CostContext) -> F64:
 
 def _in_object_frame(p: F64, pos: F64, quat: F64) -> F64:
     """Points ``p (..., k, 3)`` (world) in the frame of an object at ``pos (..., 3)``, ``quat (..., 4)``."""
-    w, u = quat[..., None, :1], -quat[..., None, 1:]  # the conjugate rotates world into the object frame
-    v = p - pos[..., None, :]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    return quat_rotate(quat_conj(quat)[..., None, :], p - pos[..., None, :])
 
 
 def hand_object(ctx: CostContext) -> F64:
