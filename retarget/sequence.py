@@ -20,7 +20,7 @@ from retarget.contacts import PalmPlan, lead_in_blend, lead_in_runs, plan_palm_t
 from retarget.model import IKModel, ik_model
 from retarget.reach import scale_object_height
 from retarget.solver import FrameTargets, WholeBodyIK
-from retarget.stance import detect_stance
+from retarget.stance import detect_stance, hold_weights
 from retarget.table import TableError, validate
 from retarget.targets import HumanMotion, HumanTargets, human_targets, joint_mean, tpose_orientations
 from spatial.transforms import quat_from_yaw, quat_yaw
@@ -77,6 +77,7 @@ class ClipSolve:
         self.targets: HumanTargets = human_targets(motion, t, tpose_orientations(self.ikm), cfg.scaling)
         toes = [motion.joints[:, motion.index(f.human_toe)] for f in t.feet]
         self.stance = np.stack([detect_stance(x, cfg.stance) for x in toes], axis=1)
+        self.foot_hold = hold_weights(self.stance, cfg.stance.release_frames)
         names_ = motion.joint_names
         hc = []
         for h in t.hands:
@@ -135,6 +136,8 @@ class ClipSolve:
         lock_q = np.tile([1.0, 0, 0, 0], (2, 1))
         leads = {(s, a): b for s, a, b in lead_in_runs(plan) if a > 0}
         blending: dict[int, tuple[int, int, F64, F64]] = {}  # hand -> lead-in start, onset, palm, normal
+        cap = self.table.pelvis_cap
+        z_max = np.full(T, np.inf)
         ik.reset(self._initial_qpos())
         t0, c0 = time.perf_counter(), time.thread_time()
         for t in range(T):
@@ -153,7 +156,8 @@ class ClipSolve:
                         palm_world[t, s] = to_world(p[None, None], pose[t:t + 1])[0, 0]
             ft = FrameTargets(rot=tg.rot[t], rel=tg.rel[t], root_xy=tg.root_xy[t], root_z=float(tg.root_z[t]),
                               stance=st, foot_pos=lock_p, foot_quat=lock_q, contact=plan.target[t],
-                              palm_pos=palm_world[t], palm_dir=palm_dir[t])
+                              palm_pos=palm_world[t], palm_dir=palm_dir[t], root_z_max=float(z_max[t]),
+                              foot_hold=self.foot_hold[t])
             if t == 0:  # settle: stance feet on the floor, free to slide, then stuck where they landed
                 ik.solve(replace(ft, foot_xy_free=True), settle=True)
             for s in range(2):
@@ -161,6 +165,8 @@ class ClipSolve:
                     lock_p[s], lock_q[s] = self._lock(s)
             r = ik.solve(ft, settle=(t == 0))
             out[t] = r.qpos
+            if t == 0 and cap is not None:  # the seam frame stands uncapped; the bound comes down from it
+                z_max = cap.limits(float(r.qpos[2]), np.arange(T) / self.motion.fps)
             ok[t], iters[t], rows[t], slack[t] = r.ok, r.iters, r.rows_max, r.slack_max
             foot_lock[t, st] = lock_p[st]
         wall, cpu = time.perf_counter() - t0, time.thread_time() - c0

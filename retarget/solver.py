@@ -102,9 +102,12 @@ class FrameTargets:
         foot_pos: (2, 3) stance sole targets (world).
         foot_quat: (2, 4) stance foot orientation targets (world).
         foot_xy_free: stance feet only held on the floor (z), x and y free (first-frame settling).
+        foot_hold: (2,) factor on a stance foot's height and orientation weights (1: fully held; less while
+            it is let go before lift-off, `retarget.stance.hold_weights`).
         contact: (2,) left/right palm on the object.
         palm_pos: (2, 3) palm site targets (world).
         palm_dir: (2, 3) world direction the palm normal should point to (into the object).
+        root_z_max: highest pelvis height (m) this frame may reach (a hard bound; ``inf``: none).
     """
 
     rot: F64
@@ -115,9 +118,11 @@ class FrameTargets:
     foot_pos: F64 = field(default_factory=lambda: np.zeros((2, 3)))
     foot_quat: F64 = field(default_factory=lambda: np.tile([1.0, 0, 0, 0], (2, 1)))
     foot_xy_free: bool = False
+    foot_hold: F64 = field(default_factory=lambda: np.ones(2))
     contact: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(2, dtype=bool))
     palm_pos: F64 = field(default_factory=lambda: np.zeros((2, 3)))
     palm_dir: F64 = field(default_factory=lambda: np.tile([0.0, 0, -1], (2, 1)))
+    root_z_max: float = np.inf
 
 
 @dataclass
@@ -223,6 +228,7 @@ class WholeBodyIK:
         self.support = (SupportRows(m, m.body(root.robot).id, tuple(m.body(f.link).id for f in t.feet), t.balance)
                         if self.cfg.balance and t.balance is not None else None)
         self._balance_on = False
+        self._root_z_max = np.inf
 
         self._skip: NDArray[np.bool_] | None = None
         self._dq = np.zeros(nv)
@@ -275,6 +281,7 @@ class WholeBodyIK:
         held = tuple(bool(tg.stance[s]) and not tg.foot_xy_free for s in range(2))
         self._skip = self._skip_masks.get(held)
         self._balance_on = self.support is not None and all(held)
+        self._root_z_max = float(tg.root_z_max)
 
     def _set_pass(self, p: int, tg: FrameTargets) -> None:
         """Term costs of pass ``p`` (0: orientation first, 1: position refinement)."""
@@ -290,8 +297,9 @@ class WholeBodyIK:
         for s in range(2):
             on = bool(tg.stance[s])
             wxy = 0.0 if tg.foot_xy_free else wp
-            c[self.foot_pos[s]] = (wxy, wxy, wp) if on else 0.0
-            c[self.foot_rot[s]] = wr if on and not tg.foot_xy_free else 0.0
+            h = float(tg.foot_hold[s])
+            c[self.foot_pos[s]] = (wxy, wxy, wp * h) if on else 0.0
+            c[self.foot_rot[s]] = wr * h if on and not tg.foot_xy_free else 0.0
             touch = bool(tg.contact[s])
             c[self.palm_pos[s]] = self._w_palm[0] if (touch and p == 1) else 0.0
             c[self.palm_dir[s]] = self._w_palm[1] if touch else 0.0
@@ -299,15 +307,15 @@ class WholeBodyIK:
     # ------------------------------------------------------------------ solving
     def joint_bounds(self) -> tuple[F64, F64]:
         """Bounds on the active-DoF step from the joint ranges (mink ``ConfigurationLimit``:
-        ``gain * (q_min - q) <= dq <= gain * (q_max - q)`` on hinges) and the table's pelvis height cap
-        (``pelvis_max_height_m``: the root's world-z step may not take it above; otherwise the root is
+        ``gain * (q_min - q) <= dq <= gain * (q_max - q)`` on hinges) and the frame's pelvis height bound
+        (``FrameTargets.root_z_max``: the root's world-z step may not take it above; otherwise the root is
         unbounded)."""
         q = self.configuration.data.qpos
         n = self.act.size
         lb = np.full(n, -np.inf)
         ub = np.full(n, np.inf)
-        if self.ikm.table.pelvis_max_height_m is not None:  # free-joint dq[2] is the world z velocity
-            ub[2] = self.ikm.table.pelvis_max_height_m - q[2]
+        if np.isfinite(self._root_z_max):  # free-joint dq[2] is the world z velocity
+            ub[2] = self._root_z_max - q[2]
         qb = q[self._lim_qpos]
         lb[6:] = self.climit.gain * (self._lim_lo - qb)
         ub[6:] = self.climit.gain * (self._lim_hi - qb)

@@ -7,6 +7,14 @@ it when the toe moves more than ``speed_off`` per frame or rises above
 height of each toe is a low percentile of its height over the clip (the SMPL-H
 toe joint sits a few cm above the sole). Frame-based (a 1 cm/frame
 rule); positions in metres, world z up.
+
+A stance foot is held flat on the floor where it landed. A person's heel
+rises before the toe leaves the floor, so holding the foot down to the last
+stance frame makes the IK sink the pelvis to meet the bending leg and then
+snap foot and pelvis up when the hold ends (on a real walking clip: the ankle
+12 cm and the pelvis 7 cm in one 30 fps frame). ``hold_weights`` therefore
+lets the hold on the height and orientation go over the last
+``release_frames`` frames of each stance run that ends before the clip does.
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["StanceConfig", "detect_stance", "runs"]
+__all__ = ["StanceConfig", "detect_stance", "hold_weights", "runs"]
 
 
 @dataclass(frozen=True)
@@ -27,6 +35,7 @@ class StanceConfig:
     height_off: float = 0.08  # m
     floor_percentile: float = 5.0
     min_frames: int = 3
+    release_frames: int = 6  # frames over which a stance foot's hold is let go before lift-off
 
 
 def runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -57,3 +66,24 @@ def detect_stance(toe: NDArray[np.floating], cfg: StanceConfig = StanceConfig())
         if b - a < cfg.min_frames:
             out[a:b] = False
     return out
+
+
+def hold_weights(stance: NDArray[np.bool_], release_frames: int) -> NDArray[np.float64]:
+    """How much of each stance foot's height and orientation hold applies, (T, F) in (0, 1].
+
+    1 during stance, except over the last ``K = release_frames`` frames of a run that ends before the clip:
+    ``w = s((stop - t) / (K + 1))`` with ``s(u) = u^2 (3 - 2u)``, so the last stance frame keeps
+    ``s(1 / (K + 1))``. Frames outside stance get 1 (no hold is applied there)."""
+    stance = np.asarray(stance, dtype=bool)
+    w = np.ones(stance.shape)
+    T = stance.shape[0]
+    if release_frames <= 0:
+        return w
+    for f in range(stance.shape[1]):
+        for a, b in runs(stance[:, f]):
+            if b >= T:
+                continue
+            t = np.arange(max(a, b - release_frames), b)
+            u = (b - t) / (release_frames + 1.0)
+            w[t, f] = u * u * (3.0 - 2.0 * u)
+    return w

@@ -23,6 +23,7 @@ import yaml
 
 from models.assets import data_file
 from retarget.balance import SupportConfig
+from retarget.height_cap import PelvisCap
 
 __all__ = [
     "DEFAULT_TABLE",
@@ -130,7 +131,7 @@ class RetargetTable:
     regularization: dict[str, float]
     velocity_limits: dict[str, float]
     collision: CollisionMargins
-    pelvis_max_height_m: float | None = None
+    pelvis_cap: PelvisCap | None = None
     balance: SupportConfig | None = None
 
     @property
@@ -234,7 +235,7 @@ def load_table(path: Path = DEFAULT_TABLE) -> RetargetTable:
         regularization={k: float(v) for k, v in _require(raw, "regularization", w).items()},
         velocity_limits={k: float(v) for k, v in _require(raw, "velocity_limits", w).items()},
         collision=margins,
-        pelvis_max_height_m=_max_height(raw.get("pelvis_max_height_m"), f"{w}: pelvis_max_height_m"),
+        pelvis_cap=_pelvis_cap(raw.get("pelvis_cap"), f"{w}: pelvis_cap"),
         balance=_balance(raw.get("balance"), f"{w}: balance"),
     )
 
@@ -251,16 +252,17 @@ def _balance(v, where: str) -> SupportConfig | None:
     return cfg
 
 
-def _max_height(v, where: str) -> float | None:
+def _pelvis_cap(v, where: str) -> PelvisCap | None:
     if v is None:
         return None
     try:
-        h = float(v)
-    except (TypeError, ValueError):
-        raise TableError(f"{where}: expected a height in metres, got {v!r}") from None
-    if not np.isfinite(h) or h <= 0:
-        raise TableError(f"{where}: expected a positive height in metres, got {v!r}")
-    return h
+        cap = PelvisCap(**{k: float(x) for k, x in dict(v).items()})
+    except (TypeError, ValueError) as e:
+        raise TableError(f"{where}: expected height_m, delay_s and ramp_s ({e})") from None
+    vals = np.array([cap.height_m, cap.delay_s, cap.ramp_s])
+    if not (np.all(np.isfinite(vals)) and cap.height_m > 0 and cap.delay_s >= 0 and cap.ramp_s > 0):
+        raise TableError(f"{where}: needs height_m > 0 (m), delay_s >= 0 and ramp_s > 0 (s), got {v!r}")
+    return cap
 
 
 def _has(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> bool:

@@ -18,10 +18,12 @@ schema: weave.ik.table/1
 source: smplh_52
 robot: g1_29dof_inspire
 robot_height_m: 1.32
-# Optional: `pelvis_max_height_m: <m>`, the highest pelvis (m above the floor) the IK may use, a hard
-# bound on the root height (docs/stages.md, "retarget"). Off: with 0.775 m the stance soles stayed on the
-# floor in the carry walks, but the standing seam frames of 13 of the 18 synthetic clips then failed the
-# walk-up's ZMP gate (docs/stages.md, "retarget").
+# Optional: `pelvis_cap: {height_m: <m>, delay_s: <s>, ramp_s: <s>}` (retarget.height_cap), the highest
+# pelvis (m above the floor) the IK may use; the G1's straight legs stand it at ~0.79 m, so above that the
+# stance soles float. The first frame (the walk-up's seam) is solved without it; the bound stays at that
+# frame's pelvis height for `delay_s`, then comes down to `height_m` over `ramp_s`. Off: with
+# {0.775, 0.3, 1.0} the walk-ups pass, but refine's hold rate fell on two of four clips measured
+# (docs/stages.md, "retarget").
 
 # Static balance while both feet are in stance (retarget.balance): the robot's centre of mass stays over
 # the rectangle the two soles span, `margin` inside it. The sole's extent in its ankle-roll link frame

@@ -17,10 +17,11 @@ from retarget import metrics as M
 from retarget.balance import SupportConfig, support_rectangle
 from retarget.collision import OBJECT, SELF, SoftCollision
 from retarget.contacts import lead_in_blend, lead_in_runs, plan_palm_targets
+from retarget.height_cap import PelvisCap
 from retarget.model import ik_model, neutral_finger_qpos
 from retarget.reach import scale_object_height, search_height_factor
 from retarget.solver import FrameTargets, SolverConfig, WholeBodyIK
-from retarget.stance import StanceConfig, detect_stance
+from retarget.stance import StanceConfig, detect_stance, hold_weights
 from retarget.table import DEFAULT_TABLE, TableError, load_table, validate
 from retarget.tasks import FrameRef, TaskStack
 from retarget.validate import DegenerateMotion, check_motion
@@ -193,55 +194,56 @@ def _straight_legs(ikm):
 CAP = 0.775
 
 
-@pytest.fixture(scope="module")
-def capped(tmp_path_factory):
-    """The IK model with the default table plus ``pelvis_max_height_m: CAP``."""
-    raw = yaml.safe_load(DEFAULT_TABLE.read_text())
-    raw["pelvis_max_height_m"] = CAP
-    p = tmp_path_factory.mktemp("table") / "capped.yaml"
-    p.write_text(yaml.safe_dump(raw))
-    return ik_model("largebox", p)
+def test_pelvis_cap_comes_down_from_the_first_frame():
+    """The first frame's height for ``delay_s``, then a smoothstep down to the cap over ``ramp_s``."""
+    cap = PelvisCap(height_m=0.775, delay_s=0.3, ramp_s=1.0)
+    t = np.array([0.0, 0.3, 0.55, 0.8, 1.3, 2.0])
+    drop = 0.045 * np.array([0, 0, 0.15625, 0.5, 1, 1])  # u^2 (3 - 2u) at u = 0, 0, 0.25, 0.5, 1, 1
+    assert np.allclose(cap.limits(0.82, t), 0.82 - drop)
+    assert np.allclose(cap.limits(0.70, t), 0.775)  # a pelvis below the cap is never bounded below it
+    assert load_table(DEFAULT_TABLE).pelvis_cap is not None
 
 
-def test_pelvis_cap_bounds_the_root_height(ikm, capped):
-    """Targets of a straight-legged stance (pelvis 0.79 m): with a cap every solved frame keeps the pelvis
-    at or below it (a hard bound on the root's z step, equal to ``cap - z``); the same solve with the
-    default table (no cap) goes up to the targets' height."""
-    assert capped.table.pelvis_max_height_m == CAP and ikm.table.pelvis_max_height_m is None
+def test_root_z_max_bounds_the_root_height(ikm):
+    """Targets of a straight-legged stance (pelvis 0.79 m): with ``root_z_max`` every solved frame keeps the
+    pelvis at or below it (a hard bound on the root's z step, equal to ``root_z_max - z``); the same solve
+    without it goes up to the targets' height."""
     q_true = _straight_legs(ikm)
     assert q_true[2] > CAP + 0.01
     tg = _fk_targets(ikm, q_true)
 
-    def solve(model):
-        ik = WholeBodyIK(model, 30.0, SolverConfig(collisions=False))
+    def solve(targets):
+        ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
         start = q_true.copy()
         start[2] = 0.70
         ik.reset(start)
-        ik.solve(tg, settle=True)
-        heights = [ik.solve(tg).qpos[2] for _ in range(5)]
+        ik.solve(targets, settle=True)
+        heights = [ik.solve(targets).qpos[2] for _ in range(5)]
         return ik, np.array(heights)
 
-    ik, z = solve(capped)
+    ik, z = solve(replace(tg, root_z_max=CAP))
     assert np.all(z <= CAP + 1e-9) and z[-1] > CAP - 0.005
     lb, ub = ik.joint_bounds()
     assert ub[2] == pytest.approx(CAP - ik.qpos[2], abs=1e-12) and np.isinf(lb[2])
-    free, z_free = solve(ikm)
+    free, z_free = solve(tg)
     assert np.isinf(free.joint_bounds()[1][2])
     assert z_free[-1] == pytest.approx(q_true[2], abs=0.005)
 
 
-def test_a_pelvis_above_the_cap_comes_down_within_the_step_limits(capped):
-    ik = WholeBodyIK(capped, 30.0, SolverConfig(collisions=False))
-    q = _straight_legs(capped)
-    q[2] += 0.05  # above the cap, and above what the targets ask
+def test_a_pelvis_above_its_bound_comes_down_within_the_step_limits(ikm):
+    ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
+    q = _straight_legs(ikm)
+    q[2] += 0.05  # above the bound, and above what the targets ask
     ik.reset(q)
-    tg = _fk_targets(capped, q)
-    ik.solve(tg, settle=True)  # no speed limits on a settled first frame: straight to the cap
+    tg = replace(_fk_targets(ikm, q), root_z_max=CAP)
+    ik.solve(tg, settle=True)  # no speed limits on a settled first frame: straight to the bound
     assert ik.qpos[2] == pytest.approx(CAP, abs=1e-9)
 
 
 @pytest.mark.parametrize("key, bad", [
-    ("pelvis_max_height_m", "high"), ("pelvis_max_height_m", -0.5),
+    ("pelvis_cap", {"height_m": "high", "delay_s": 0.3, "ramp_s": 1.0}),
+    ("pelvis_cap", {"height_m": -0.5, "delay_s": 0.3, "ramp_s": 1.0}),
+    ("pelvis_cap", {"height_m": 0.775}), ("pelvis_cap", {"height_m": 0.775, "delay_s": 0.3, "ramp_s": 0.0}),
     ("balance", {"heel_x": 0.2, "toe_x": 0.1, "half_width": 0.03, "margin": 0.0}), ("balance", {"heel_x": "back"}),
 ])
 def test_optional_table_sections_name_the_problem(tmp_path, key, bad):
@@ -435,6 +437,34 @@ def test_stance_hysteresis():
     toe2 = np.zeros((10, 3))
     toe2[:, 0] = np.cumsum(np.full(10, 0.015))
     assert not detect_stance(toe2).any()
+
+
+def test_stance_hold_lets_go_before_lift_off():
+    """Full hold through a stance run; over its last K frames ``s((stop - t) / (K + 1))``; a run that lasts to
+    the clip's end keeps it; swing frames get 1."""
+    st = np.zeros((20, 2), dtype=bool)
+    st[2:12, 0] = True  # ends at frame 12
+    st[2:4, 1] = True  # shorter than K
+    st[15:, 1] = True  # lasts to the end
+    w = hold_weights(st, 4)
+    u = np.array([5, 4, 3, 2, 1]) / 5.0
+    s = u * u * (3 - 2 * u)
+    assert np.allclose(w[2:8, 0], 1.0) and np.allclose(w[8:12, 0], s[1:])
+    assert np.allclose(w[2:4, 1], s[3:]) and np.allclose(w[15:, 1], 1.0)
+    assert np.allclose(w[~st], 1.0)
+    assert np.allclose(hold_weights(st, 0), 1.0)
+
+
+def test_foot_hold_scales_the_stance_height_and_orientation_weights(ikm):
+    q = _straight_legs(ikm)
+    ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
+    ik.reset(q)
+    tg = replace(_fk_targets(ikm, q), stance=np.array([True, True]), foot_hold=np.array([1.0, 0.25]))
+    ik._set_pass(1, tg)
+    wp, wr = ik._w_stance
+    c = ik.stack.cost
+    assert np.allclose(c[ik.foot_pos[0]], [wp, wp, wp]) and np.allclose(c[ik.foot_rot[0]], wr)
+    assert np.allclose(c[ik.foot_pos[1]], [wp, wp, 0.25 * wp]) and np.allclose(c[ik.foot_rot[1]], 0.25 * wr)
 
 
 def test_two_handed_grasp_takes_opposite_faces():
