@@ -194,14 +194,23 @@ def _straight_legs(ikm):
 CAP = 0.775
 
 
-def test_pelvis_cap_comes_down_from_the_first_frame():
-    """The first frame's height for ``delay_s``, then a smoothstep down to the cap over ``ramp_s``."""
+def test_pelvis_cap_comes_down_from_the_first_frame(tmp_path):
+    """The first frame's height for ``delay_s``, then a smoothstep down to the cap over ``ramp_s``; the table's
+    optional section gives it, the default table has none."""
     cap = PelvisCap(height_m=0.775, delay_s=0.3, ramp_s=1.0)
     t = np.array([0.0, 0.3, 0.55, 0.8, 1.3, 2.0])
     drop = 0.045 * np.array([0, 0, 0.15625, 0.5, 1, 1])  # u^2 (3 - 2u) at u = 0, 0, 0.25, 0.5, 1, 1
     assert np.allclose(cap.limits(0.82, t), 0.82 - drop)
     assert np.allclose(cap.limits(0.70, t), 0.775)  # a pelvis below the cap is never bounded below it
-    assert load_table(DEFAULT_TABLE).pelvis_cap is not None
+    raw = yaml.safe_load(DEFAULT_TABLE.read_text())
+    raw["pelvis_cap"] = {"height_m": 0.775, "delay_s": 0.3, "ramp_s": 1.0}
+    p = tmp_path / "capped.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    load_table.cache_clear()
+    try:
+        assert load_table(p).pelvis_cap == cap and load_table(DEFAULT_TABLE).pelvis_cap is None
+    finally:
+        load_table.cache_clear()
 
 
 def test_root_z_max_bounds_the_root_height(ikm):
