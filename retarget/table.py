@@ -11,11 +11,11 @@ and rad (orientations).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import mujoco
 import numpy as np
@@ -36,6 +36,8 @@ __all__ = [
     "load_table",
     "validate",
 ]
+
+_S = TypeVar("_S")
 
 #: The bundled SMPL-H -> G1 table (located from this file, never from the cwd).
 DEFAULT_TABLE: Path = data_file("ik", "smplh_to_g1.yaml")
@@ -240,29 +242,30 @@ def load_table(path: Path = DEFAULT_TABLE) -> RetargetTable:
     )
 
 
-def _balance(v, where: str) -> SupportConfig | None:
+def _section(v, cls: type[_S], where: str, expected: str, valid: Callable[[_S], bool], needs: str) -> _S | None:
+    """An optional table section of numbers as ``cls`` (None when absent); errors name ``where``."""
     if v is None:
         return None
     try:
-        cfg = SupportConfig(**{k: float(x) for k, x in dict(v).items()})
+        sec = cls(**{k: float(x) for k, x in dict(v).items()})
     except (TypeError, ValueError) as e:
-        raise TableError(f"{where}: expected heel_x, toe_x, half_width, margin [, gain] in metres ({e})") from None
-    if not (cfg.heel_x < cfg.toe_x and cfg.half_width > 0 and cfg.margin >= 0 and cfg.gain > 0):
-        raise TableError(f"{where}: needs heel_x < toe_x, half_width > 0, margin >= 0 and gain > 0, got {v!r}")
-    return cfg
+        raise TableError(f"{where}: expected {expected} ({e})") from None
+    if not valid(sec):
+        raise TableError(f"{where}: needs {needs}, got {v!r}")
+    return sec
+
+
+def _balance(v, where: str) -> SupportConfig | None:
+    return _section(v, SupportConfig, where, "heel_x, toe_x, half_width, margin [, gain] in metres",
+                    lambda c: c.heel_x < c.toe_x and c.half_width > 0 and c.margin >= 0 and c.gain > 0,
+                    "heel_x < toe_x, half_width > 0, margin >= 0 and gain > 0")
 
 
 def _pelvis_cap(v, where: str) -> PelvisCap | None:
-    if v is None:
-        return None
-    try:
-        cap = PelvisCap(**{k: float(x) for k, x in dict(v).items()})
-    except (TypeError, ValueError) as e:
-        raise TableError(f"{where}: expected height_m, delay_s and ramp_s ({e})") from None
-    vals = np.array([cap.height_m, cap.delay_s, cap.ramp_s])
-    if not (np.all(np.isfinite(vals)) and cap.height_m > 0 and cap.delay_s >= 0 and cap.ramp_s > 0):
-        raise TableError(f"{where}: needs height_m > 0 (m), delay_s >= 0 and ramp_s > 0 (s), got {v!r}")
-    return cap
+    return _section(v, PelvisCap, where, "height_m, delay_s and ramp_s",
+                    lambda c: bool(np.all(np.isfinite([c.height_m, c.delay_s, c.ramp_s])))
+                    and c.height_m > 0 and c.delay_s >= 0 and c.ramp_s > 0,
+                    "height_m > 0 (m), delay_s >= 0 and ramp_s > 0 (s)")
 
 
 def _has(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> bool:
