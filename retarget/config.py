@@ -22,7 +22,9 @@ class RetargetConfig:
         scaling: ``ground_contact`` (pelvis height from the feet on the floor) or
             ``height_table`` (GMR per-segment scaling by subject height).
         object_reach: ``adapt`` (default) or ``preserve`` the object's height.
-        reach_threshold: contact preservation the ``adapt`` search must reach.
+        reach_threshold: the ``adapt`` search's score (the smaller of the contact preservation and the
+            fraction of held stance feet on the floor while a hand is on the object) must reach this.
+        ground_tol_m: a held stance foot's sole within this of the floor is on it (m).
         reach_min_factor: smallest height factor the search may use.
         reach_steps: bisection steps of the search.
         palm_standoff_m: palm target distance outside the object surface.
@@ -38,6 +40,7 @@ class RetargetConfig:
     scaling: Scaling = "ground_contact"
     object_reach: Literal["adapt", "preserve"] = "adapt"
     reach_threshold: float = 0.9
+    ground_tol_m: float = 0.005
     reach_min_factor: float = 0.5
     reach_steps: int = 5
     palm_standoff_m: float = 0.012

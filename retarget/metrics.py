@@ -15,6 +15,10 @@ Definitions:
   hand is in contact, the fraction in which the robot hand's collision
   geometry is within ``threshold`` (3 cm) of the object surface.
 - ``keypoint_err_mean_m``: mean of the finite position residuals given.
+- ``stance_grounded_frac``: over the (frame, foot) pairs of ``mask`` (held
+  stance feet while a hand is on the object), the fraction in which the sole
+  is at most ``tol`` (5 mm) above the floor (``z <= tol``; a sole pressed into
+  the floor counts as on it, ``penetration_frac`` judges that).
 
 Units: metres, radians, seconds.
 """
@@ -31,6 +35,7 @@ __all__ = [
     "joint_vel_max",
     "contact_preservation",
     "keypoint_err_mean",
+    "stance_grounded_frac",
 ]
 
 F = NDArray[np.floating]
@@ -81,3 +86,11 @@ def keypoint_err_mean(errors: F) -> float:
     e = np.asarray(errors, dtype=np.float64)
     e = e[np.isfinite(e)]
     return float(e.mean()) if e.size else 0.0
+
+
+def stance_grounded_frac(sole_z: F, mask: NDArray[np.bool_], tol: float = 0.005) -> float:
+    """``sole_z`` (T, 2) m above the floor, ``mask`` (T, 2) -> fraction (1 when ``mask`` is empty)."""
+    m = np.asarray(mask, dtype=bool)
+    if not m.any():
+        return 1.0
+    return float((np.asarray(sole_z)[m] <= tol).mean())

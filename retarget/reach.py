@@ -6,8 +6,12 @@ otherwise it scales the object's height ABOVE ITS RESTING HEIGHT by one factor
 per clip, ``z' = z_rest + f (z - z_rest)``, where ``z_rest(t)`` is the height at
 which the object, at its orientation in frame ``t``, would touch the floor.
 Horizontal motion and orientation are never changed. The factor is the one
-closest to 1 (the least change) whose retargeting keeps the contacts, found by
-bisection on the contact-preservation score.
+closest to 1 (the least change) whose retargeting keeps the contacts with the
+feet on the floor, found by bisection on a score the caller defines
+(``retarget.retarget``: the smaller of the contact preservation and the
+fraction of held stance feet on the floor while a hand is on the object; an
+object carried at a person's height above the G1's shoulders otherwise lifts
+the robot onto straight legs with the soles off the floor).
 
 Heights in metres, world z up; poses (T, 7) pos + wxyz of the object frame.
 """
@@ -68,7 +72,7 @@ def search_height_factor(score: Callable[[float], float], threshold: float, *, m
     def ev(f: float) -> float:
         s = float(score(f))
         tried.append((f, s))
-        log.info("object height factor %.3f: contact preservation %.3f", f, s)
+        log.info("object height factor %.3f: reach score %.3f", f, s)
         return s
 
     s1 = ev(1.0)
@@ -77,7 +81,7 @@ def search_height_factor(score: Callable[[float], float], threshold: float, *, m
     s_lo = ev(min_factor)
     if s_lo < threshold:
         f, s = max(tried, key=lambda x: x[1])
-        log.warning("object height factor: even %.2f keeps only %.3f of the contacts (< %.2f); using %.3f",
+        log.warning("object height factor: even %.2f reaches only %.3f (< %.2f); using %.3f",
                     min_factor, s_lo, threshold, f)
         return ReachSearch(f, s, tried, restored=False)
     lo, hi, best = min_factor, 1.0, (min_factor, s_lo)

@@ -11,9 +11,11 @@ and ``benchmarks/retarget_quality.py``:
 3. solve the frames in order with one :class:`~retarget.solver.WholeBodyIK`
    (built once per clip, warm-started frame to frame); stance feet are stuck to
    where they touched down (soft);
-4. with ``object_reach="adapt"``, if too few contact frames are kept, repeat 3
-   with the object's height above rest scaled by the least-change factor that
-   restores them (``retarget.reach``);
+4. with ``object_reach="adapt"``, if too few contact frames are kept, or the
+   held stance feet leave the floor while a hand is on the object (the robot
+   stretching up to an object carried at a person's height), repeat 3 with the
+   object's height above rest scaled by the least-change factor that restores
+   both (``retarget.reach``);
 5. evaluate the trajectory with forward kinematics: distances of every
    collision geom to floor and object, foot slide, residuals, metrics
    (``retarget.metrics``).
@@ -113,11 +115,14 @@ def retarget(motion: HumanMotion, object_name: str, cfg: RetargetConfig | None =
         clip = ClipSolve(motion, object_name, cfg)
         runs: dict[float, tuple[Run, Evaluation]] = {}
 
+        held = clip.stance & (clip.foot_hold >= 1.0) & clip.human_contact.any(axis=1)[:, None]
+
         def attempt(f: float) -> float:
             run = clip.solve(f)
             ev = evaluate(clip, run)
             runs[f] = (run, ev)
-            return M.contact_preservation(clip.human_contact, ev.hand_dist)
+            return min(M.contact_preservation(clip.human_contact, ev.hand_dist),
+                       M.stance_grounded_frac(ev.sole[:, :, 2], held, cfg.ground_tol_m))
 
         if cfg.object_reach == "preserve":
             s = attempt(1.0)
@@ -159,6 +164,7 @@ def retarget(motion: HumanMotion, object_name: str, cfg: RetargetConfig | None =
         "object_reach": cfg.object_reach,
         "reach_restored": bool(reach.restored),
         "reach_tried": [list(x) for x in reach.tried],
+        "stance_grounded_frac": M.stance_grounded_frac(ev.sole[:, :, 2], held, cfg.ground_tol_m),
         "solve_runs": len(reach.tried),
         "solve_cpu_s": float(run.seconds),
         "solve_wall_s": float(run.wall_seconds),

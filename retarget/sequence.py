@@ -77,7 +77,7 @@ class ClipSolve:
         self.targets: HumanTargets = human_targets(motion, t, tpose_orientations(self.ikm), cfg.scaling)
         toes = [motion.joints[:, motion.index(f.human_toe)] for f in t.feet]
         self.stance = np.stack([detect_stance(x, cfg.stance) for x in toes], axis=1)
-        self.foot_hold = hold_weights(self.stance, cfg.stance.release_frames)
+        self.foot_hold = hold_weights(self.stance, cfg.stance.release_frames, cfg.stance.onset_frames)
         names_ = motion.joint_names
         hc = []
         for h in t.hands:

@@ -17,9 +17,11 @@ Each pass runs QP steps (``retarget.qp``, DAQP). Every step respects the joint
 limits, per-frame joint and root speed limits (bounds on the displacement from
 the previous frame's solution), a per-step trust region and the soft
 non-penetration rows against floor, object and the robot itself
-(``retarget.collision``). Smoothness: damping on the step and an acceleration
-term towards the constant-velocity prediction, both on the QP diagonal; a weak
-posture term towards the home pose resolves redundancy.
+(``retarget.collision``). Smoothness: damping on the step, an acceleration
+term towards the constant-velocity prediction and a velocity term towards the
+previous frame's solution, all on the QP diagonal (the acceleration term alone
+rings: see the table's ``regularization``); a weak posture term towards the
+home pose resolves redundancy.
 
 Targets are world frame, metres, quaternions (w, x, y, z). The QP variables
 are the robot's free joint (6) and its 29 body joints; fingers and the object
@@ -190,8 +192,6 @@ class WholeBodyIK:
         fw, hw = t.foot_weights, t.hand_weights
         self._w_stance = (fw["stance_pos"], fw["stance_rot"])
         self._w_palm = (hw["contact_pos"], hw["contact_normal"])
-        self._stance_geoms = [np.array([g for g in ikm.foot_geoms if m.geom_bodyid[g] == m.body(f.link).id])
-                              for f in t.feet]
 
         # ---- regularisation: identity-Jacobian terms added to the QP diagonal (retarget.qp)
         reg = t.regularization
@@ -199,13 +199,17 @@ class WholeBodyIK:
         self.w_damping[self.act] = reg["damping"]
         self.w_accel = np.zeros(nv)
         self.w_accel[self.act] = reg["acceleration"]
+        self.w_velocity = np.zeros(nv)
+        self.w_velocity[self.act] = reg.get("velocity", 0.0)  # tables without it: no velocity term
         self.w_posture = np.zeros(nv)
         self.w_posture[ikm.body_dofs] = reg["posture"] * self.cfg.posture_scale
         self.posture_target = ikm.qpos0[ikm.body_qpos].copy()
         self._zero_nv = np.zeros(nv)
         self._e_accel = np.zeros(nv)
+        self._e_vel = np.zeros(nv)
         self._e_post = np.zeros(nv)
         self.q_pred: F64 | None = None
+        self.q_hold: F64 | None = None
 
         # ---- limits: joint ranges from mink's ConfigurationLimit, applied as simple bounds
         self.climit = mink.ConfigurationLimit(m, gain=0.95)
@@ -216,21 +220,12 @@ class WholeBodyIK:
         self._trust = np.full(self.act.size, self.cfg.step_max)
         self._trust[:3] = self.cfg.root_step_max
         self.collision = SoftCollision(ikm) if self.cfg.collisions else None
-        # pairs skipped per stance state (left, right): the stance feet's floor pairs
-        self._skip_masks = {}
-        if self.collision is not None:
-            for l_on in (False, True):
-                for r_on in (False, True):
-                    geoms = [self._stance_geoms[s] for s, on in enumerate((l_on, r_on)) if on]
-                    g = np.concatenate(geoms) if geoms else np.zeros(0, dtype=np.int64)
-                    self._skip_masks[(l_on, r_on)] = self.collision.floor_pairs(g)
         self._rho = (t.collision.slack_quadratic, t.collision.slack_linear)
         self.support = (SupportRows(m, m.body(root.robot).id, tuple(m.body(f.link).id for f in t.feet), t.balance)
                         if self.cfg.balance and t.balance is not None else None)
         self._balance_on = False
         self._root_z_max = np.inf
 
-        self._skip: NDArray[np.bool_] | None = None
         self._dq = np.zeros(nv)
         self._q_prev: F64 | None = None
         self._q_prev2: F64 | None = None
@@ -277,9 +272,9 @@ class WholeBodyIK:
             st.target[self.foot_rot[s]] = tg.foot_quat[s]
             st.target[self.palm_pos[s], :3] = tg.palm_pos[s]
             st.target[self.palm_dir[s], :3] = tg.palm_dir[s]
-        # stance feet are held by their foot terms: their capsules skip the floor rows
+        # a held stance foot keeps its floor rows: a foot the ankle cannot keep flat (a deep squat, a
+        # hold being let go or taken up) would otherwise tilt its heel or toe into the floor
         held = tuple(bool(tg.stance[s]) and not tg.foot_xy_free for s in range(2))
-        self._skip = self._skip_masks.get(held)
         self._balance_on = self.support is not None and all(held)
         self._root_z_max = float(tg.root_z_max)
 
@@ -327,6 +322,9 @@ class WholeBodyIK:
         if self.q_pred is not None:
             mujoco.mj_differentiatePos(self.model, self._e_accel, 1.0, self.q_pred, q)
             diag.append((self.w_accel, self._e_accel))
+        if self.q_hold is not None:
+            mujoco.mj_differentiatePos(self.model, self._e_vel, 1.0, self.q_hold, q)
+            diag.append((self.w_velocity, self._e_vel))
         self._e_post[self.ikm.body_dofs] = q[self.ikm.body_qpos] - self.posture_target
         diag.append((self.w_posture, self._e_post))
         return diag
@@ -341,7 +339,7 @@ class WholeBodyIK:
         ub = np.minimum(np.minimum(ub, ub_v - moved), trust * self._trust)
         ub[2] = max(ub[2], lb[2])  # a pelvis above its cap comes down as fast as the step limits allow
         if self.collision is not None:
-            rows = self.collision.rows(cfg.data, self.act, skip=self._skip)
+            rows = self.collision.rows(cfg.data, self.act)
             A, b = rows.A, rows.b
         else:
             A, b = np.zeros((0, self.act.size)), np.zeros(0)
@@ -363,6 +361,7 @@ class WholeBodyIK:
         """Solve one frame from the current state (warm start). ``settle``: first frame of a motion
         (many steps, no speed limits, no acceleration term)."""
         self._set_targets(tg)
+        self.q_hold = None if settle or self._q_prev is None else self._q_prev
         if settle or self._q_prev is None:
             self.q_pred = None
             lb_v = np.full(self.act.size, -np.inf)

@@ -15,6 +15,10 @@ snap foot and pelvis up when the hold ends (on a real walking clip: the ankle
 12 cm and the pelvis 7 cm in one 30 fps frame). ``hold_weights`` therefore
 lets the hold on the height and orientation go over the last
 ``release_frames`` frames of each stance run that ends before the clip does.
+Touch-down is the mirror image: a foot that lands a little above the floor
+would be pulled onto it in one frame, the pelvis with it (4 cm in one frame on
+the same clip), so the hold is taken up over the first ``onset_frames`` frames
+of a run that starts after the clip does.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ class StanceConfig:
     floor_percentile: float = 5.0
     min_frames: int = 3
     release_frames: int = 6  # frames over which a stance foot's hold is let go before lift-off
+    onset_frames: int = 4  # frames over which a stance foot's hold is taken up after touch-down
 
 
 def runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -68,22 +73,25 @@ def detect_stance(toe: NDArray[np.floating], cfg: StanceConfig = StanceConfig())
     return out
 
 
-def hold_weights(stance: NDArray[np.bool_], release_frames: int) -> NDArray[np.float64]:
+def hold_weights(stance: NDArray[np.bool_], release_frames: int, onset_frames: int = 0) -> NDArray[np.float64]:
     """How much of each stance foot's height and orientation hold applies, (T, F) in (0, 1].
 
     1 during stance, except over the last ``K = release_frames`` frames of a run that ends before the clip:
     ``w = s((stop - t) / (K + 1))`` with ``s(u) = u^2 (3 - 2u)``, so the last stance frame keeps
-    ``s(1 / (K + 1))``. Frames outside stance get 1 (no hold is applied there)."""
+    ``s(1 / (K + 1))``; and over the first ``N = onset_frames`` frames of a run that starts after frame 0:
+    ``w = s((t - start + 1) / (N + 1))`` (the smaller of the two where both apply). Frames outside stance
+    get 1 (no hold is applied there)."""
     stance = np.asarray(stance, dtype=bool)
     w = np.ones(stance.shape)
     T = stance.shape[0]
-    if release_frames <= 0:
-        return w
     for f in range(stance.shape[1]):
         for a, b in runs(stance[:, f]):
-            if b >= T:
-                continue
-            t = np.arange(max(a, b - release_frames), b)
-            u = (b - t) / (release_frames + 1.0)
-            w[t, f] = u * u * (3.0 - 2.0 * u)
+            if release_frames > 0 and b < T:
+                t = np.arange(max(a, b - release_frames), b)
+                u = (b - t) / (release_frames + 1.0)
+                w[t, f] = u * u * (3.0 - 2.0 * u)
+            if onset_frames > 0 and a > 0:
+                t = np.arange(a, min(b, a + onset_frames))
+                u = (t - a + 1.0) / (onset_frames + 1.0)
+                w[t, f] = np.minimum(w[t, f], u * u * (3.0 - 2.0 * u))
     return w

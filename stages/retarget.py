@@ -75,7 +75,9 @@ class Params(StageParams):
         "ground_contact", description="pelvis height from the feet on the floor, or GMR per-segment height scaling")
     object_reach: Literal["adapt", "preserve"] = Field(
         "adapt", description="adapt: lower the object by the least factor that restores out-of-reach contacts")
-    reach_threshold: float = Field(0.9, gt=0.0, le=1.0, description="contact preservation the adapt search must reach")
+    reach_threshold: float = Field(0.9, gt=0.0, le=1.0, description=(
+        "contact preservation and held stance feet on the floor the adapt search must reach"))
+    ground_tol_m: float = Field(0.005, gt=0.0, description="a held stance sole this close to the floor is on it")
     reach_min_factor: float = Field(0.5, gt=0.0, le=1.0, description="smallest object height factor adapt may use")
     collisions: bool = Field(True, description="soft non-penetration against floor, object and the robot itself")
     pass1_iters: int = Field(1, ge=0, description="QP steps of the orientation-first pass per frame")
@@ -85,7 +87,7 @@ class Params(StageParams):
 
 def _config(p: Params) -> RetargetConfig:
     return RetargetConfig(
-        scaling=p.scaling, object_reach=p.object_reach, reach_threshold=p.reach_threshold,
+        scaling=p.scaling, object_reach=p.object_reach, reach_threshold=p.reach_threshold, ground_tol_m=p.ground_tol_m,
         reach_min_factor=p.reach_min_factor, palm_standoff_m=p.palm_standoff_m,
         solver=SolverConfig(pass1_iters=p.pass1_iters, pass2_iters=p.pass2_iters, collisions=p.collisions),
     )

@@ -102,10 +102,14 @@ hands:
     palm_normal: [0.0, 0.0, 1.0]
 hand_weights: {contact_pos: 40.0, contact_normal: 3.0}
 
-# Regularisation (weights per DoF): damping on the step (velocity), pull towards
-# the constant-velocity prediction (acceleration), weak posture towards `tpose`-free
-# neutral (all zeros except the home leg bend).
-regularization: {damping: 1.0, acceleration: 2.0, posture: 0.1}
+# Regularisation (weights per DoF): damping on the step (damping), pull towards
+# the constant-velocity prediction (acceleration), pull towards the previous
+# frame's solution (velocity), weak posture towards `tpose`-free neutral (all
+# zeros except the home leg bend). The acceleration term alone is an
+# underdamped filter: e_t = c (2 e_{t-1} - e_{t-2}) has complex roots of modulus
+# sqrt(c) for any c < 1, so the pelvis rang at ~3 Hz (6 cm in a crouch where the
+# person stays within 1 cm); the velocity term damps it.
+regularization: {damping: 1.0, acceleration: 2.0, velocity: 2.0, posture: 0.1}
 
 # Joint speed limits (rad/s) by joint-name prefix match; root limits in m/s and rad/s.
 velocity_limits:

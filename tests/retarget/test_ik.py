@@ -464,6 +464,44 @@ def test_stance_hold_lets_go_before_lift_off():
     assert np.allclose(hold_weights(st, 0), 1.0)
 
 
+def test_stance_hold_is_taken_up_after_touch_down():
+    """Over the first N frames of a run that starts after frame 0: ``s((t - start + 1) / (N + 1))``; with a
+    release as well, the smaller of the two; a run from frame 0 is held at once."""
+    st = np.zeros((20, 2), dtype=bool)
+    st[5:15, 0] = True
+    st[:8, 1] = True  # from the clip's start
+    st[12:15, 1] = True  # shorter than both ramps
+    w = hold_weights(st, 2, 3)
+    s = lambda u: u * u * (3 - 2 * u)
+    assert np.allclose(w[5:8, 0], s(np.array([1, 2, 3]) / 4.0)) and np.allclose(w[8:13, 0], 1.0)
+    assert np.allclose(w[13:15, 0], s(np.array([2, 1]) / 3.0))
+    assert np.allclose(w[:6, 1], 1.0) and np.allclose(w[6:8, 1], s(np.array([2, 1]) / 3.0))
+    on, off = s(np.array([1, 2, 3]) / 4.0), s(np.array([3, 2, 1]) / 3.0)
+    assert np.allclose(w[12:15, 1], np.minimum(on, off))
+    assert np.allclose(w[~st], 1.0)
+    assert np.allclose(hold_weights(st, 2, 0), hold_weights(st, 2))
+
+
+def test_velocity_term_pulls_towards_the_previous_frame(ikm):
+    """Warm-started frames carry a diagonal term ``w_velocity (q (-) q_prev)`` at the table's weight; the
+    settled first frame has none (nothing to pull towards)."""
+    q = _straight_legs(ikm)
+    ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
+    w = ikm.table.regularization["velocity"]
+    assert w > 0 and np.allclose(ik.w_velocity[ik.act], w)
+    ik.reset(q)
+    tg = _fk_targets(ikm, q)
+    ik.solve(tg, settle=True)
+    assert ik.q_hold is None
+    prev = ik.qpos.copy()
+    ik.solve(tg)
+    np.testing.assert_array_equal(ik.q_hold, prev)
+    terms = ik._diagonal()
+    e = np.zeros(ikm.model.nv)
+    mujoco.mj_differentiatePos(ikm.model, e, 1.0, prev, ik.configuration.data.qpos)
+    assert any(wt is ik.w_velocity and np.allclose(err, e) for wt, err in terms)
+
+
 def test_foot_hold_scales_the_stance_height_and_orientation_weights(ikm):
     q = _straight_legs(ikm)
     ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
@@ -597,6 +635,11 @@ def test_metrics_on_hand_built_cases():
     assert M.contact_preservation(hc, dist) == pytest.approx(2 / 4)
     assert M.contact_preservation(np.zeros((3, 2), dtype=bool), np.ones((3, 2))) == 1.0
     assert M.keypoint_err_mean(np.array([[0.1, np.nan], [0.3, 0.2]])) == pytest.approx(0.2)
+    sole_z = np.array([[0.0, 0.012], [0.006, -0.004], [0.5, 0.5]])
+    held = np.array([[1, 1], [1, 1], [0, 0]], dtype=bool)
+    assert M.stance_grounded_frac(sole_z, held) == pytest.approx(2 / 4)  # pressed in counts as on the floor
+    assert M.stance_grounded_frac(sole_z, held, tol=0.015) == 1.0
+    assert M.stance_grounded_frac(sole_z, np.zeros((3, 2), dtype=bool)) == 1.0
 
 
 def test_table_path_is_not_cwd_relative():

@@ -14,7 +14,7 @@ from pipeline.stage import StageError
 from pipeline.store import ArtifactStore
 from retarget import HumanMotion, RetargetConfig
 from retarget import retarget as retarget_clip
-from retarget.reach import rest_heights
+from retarget.reach import rest_heights, scale_object_height
 from stages import load, retarget
 
 CLIP = "sub10_largebox_049"
@@ -50,15 +50,24 @@ def test_stage_end_to_end_on_a_real_clip(result, load_art):
     a = art.attrs
     assert a["joint_names"] == list(names.BODY_JOINTS) and a["fps"] == 30.0
     assert a["scaling"] == "ground_contact" and set(a["scale_factors"]) == {"root", "legs", "spine", "arms"}
-    assert a["object_height_scale"] == 1.0
+    # the person carries the box at chest height, above the G1's shoulders: at the captured height the
+    # robot would reach it on straight legs with its held stance soles off the floor, so the search
+    # lowers it (least change) until they are on it
+    sm = a["summary"]
+    assert 0.5 <= a["object_height_scale"] < 1.0 and sm["reach_restored"]
+    assert sm["reach_tried"][0][0] == 1.0 and sm["reach_tried"][0][1] < 0.9
+    assert sm["stance_grounded_frac"] >= 0.9
     # exactly the stage's metrics, and their targets on this clip
     assert list(m) == list(retarget.METRIC_KEYS)
     assert m["infeasible_frames"] == 0 and m["joint_limit_violations"] == 0
     assert m["contact_preservation"] >= 0.9 and m["foot_slide_frac"] <= 0.10 and m["penetration_frac"] <= 0.05
     assert m["fps"] > 30  # a timing floor for loaded CI machines; the benchmark measures the target
     assert a["summary"]["self_penetration_frac"] <= 0.05  # robot vs robot, the pairs the simulation collides
-    # object motion preserved exactly when reachable (float32 storage)
-    np.testing.assert_allclose(art["object_pose"], load_art["object_pose"], atol=1e-6)
+    # the object's horizontal motion and orientation are kept; its height above rest is scaled (float32 storage)
+    ref = np.asarray(load_art["object_pose"], dtype=np.float64)
+    np.testing.assert_allclose(art["object_pose"][:, [0, 1, 3, 4, 5, 6]], ref[:, [0, 1, 3, 4, 5, 6]], atol=1e-6)
+    np.testing.assert_allclose(art["object_pose"], scale_object_height(ref, a["object_height_scale"],
+                                                                       objects.get("largebox")), atol=1e-5)
     # the stored link poses are the shared FK of the stored qpos: the pelvis link is the root pose
     np.testing.assert_allclose(art["link_pos"][:, 0], art["qpos"][:, :3], atol=1e-5)
     # finite-difference velocities match the joint trajectory
