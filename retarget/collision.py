@@ -148,6 +148,10 @@ class SoftCollision:
     def n_pairs(self) -> int:
         return int(self.g1.size)
 
+    def floor_pairs(self, geoms: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Mask over pairs: the floor pairs of ``geoms``."""
+        return self.is_floor & np.isin(self.g1, geoms)
+
     def _candidates(self, data: mujoco.MjData, reach: float | F64) -> NDArray[np.int64]:
         """Pairs whose bounding spheres (or sphere and floor plane) are within ``reach``."""
         p1 = data.geom_xpos[self.g1]
@@ -159,10 +163,16 @@ class SoftCollision:
         gap[nf] = np.linalg.norm(p1[nf] - p2[nf], axis=1) - self.rb1[nf] - self.rb2[nf]
         return np.flatnonzero(gap < reach)
 
-    def rows(self, data: mujoco.MjData, active_dofs: NDArray[np.int64]) -> CollisionRows:
-        """Constraint rows at the current kinematics (``mj_kinematics`` and ``mj_comPos`` done)."""
+    def rows(self, data: mujoco.MjData, active_dofs: NDArray[np.int64],
+             skip: NDArray[np.bool_] | None = None) -> CollisionRows:
+        """Constraint rows at the current kinematics (``mj_kinematics`` and ``mj_comPos`` done).
+
+        ``skip``: mask over pairs left out (e.g. ``floor_pairs`` of feet a stance term holds).
+        """
         m = self.model
         cand = self._candidates(data, self.detect)
+        if skip is not None:
+            cand = cand[~skip[cand]]
         g1, g2, det = self._g1_list, self._g2_list, self._det_list
         ft = self._fromto
         hits, dist, fromto = [], [], []

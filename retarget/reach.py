@@ -81,7 +81,7 @@ def search_height_factor(score: Callable[[float], float], threshold: float, *, m
     s_lo = ev(min_factor)
     if s_lo < threshold:
         f, s = max(tried, key=lambda x: x[1])
-        log.warning("object height factor: even %.2f reaches only %.3f (< %.2f); using %.3f",
+        log.info("object height factor: even %.2f reaches only %.3f (< %.2f); using %.3f",
                     min_factor, s_lo, threshold, f)
         return ReachSearch(f, s, tried, restored=False)
     lo, hi, best = min_factor, 1.0, (min_factor, s_lo)

@@ -199,8 +199,11 @@ class WholeBodyIK:
         self.w_damping[self.act] = reg["damping"]
         self.w_accel = np.zeros(nv)
         self.w_accel[self.act] = reg["acceleration"]
+        # the velocity term damps the floating base and the legs (the pelvis's ringing); the arms keep
+        # following their contact targets undamped
         self.w_velocity = np.zeros(nv)
-        self.w_velocity[self.act] = reg.get("velocity", 0.0)  # tables without it: no velocity term
+        lower = np.concatenate([self.act[:6], ikm.body_dofs[:len(names.LEG_JOINTS)]])
+        self.w_velocity[lower] = reg.get("velocity", 0.0)  # tables without it: no velocity term
         self.w_posture = np.zeros(nv)
         self.w_posture[ikm.body_dofs] = reg["posture"] * self.cfg.posture_scale
         self.posture_target = ikm.qpos0[ikm.body_qpos].copy()
@@ -220,6 +223,16 @@ class WholeBodyIK:
         self._trust = np.full(self.act.size, self.cfg.step_max)
         self._trust[:3] = self.cfg.root_step_max
         self.collision = SoftCollision(ikm) if self.cfg.collisions else None
+        # the settled first frame leaves its stance feet's floor pairs to the stance terms (per stance
+        # state, left and right); every later frame keeps them (see _set_targets)
+        self._settle_skip: dict[tuple[bool, bool], NDArray[np.bool_]] = {}
+        if self.collision is not None:
+            feet = [np.array([g for g in ikm.foot_geoms if m.geom_bodyid[g] == m.body(f.link).id]) for f in t.feet]
+            for held in ((False, False), (True, False), (False, True), (True, True)):
+                g = [feet[s] for s in range(2) if held[s]]
+                self._settle_skip[held] = self.collision.floor_pairs(np.concatenate(g) if g else np.zeros(0, int))
+        self._skip: NDArray[np.bool_] | None = None
+        self._settling = False
         self._rho = (t.collision.slack_quadratic, t.collision.slack_linear)
         self.support = (SupportRows(m, m.body(root.robot).id, tuple(m.body(f.link).id for f in t.feet), t.balance)
                         if self.cfg.balance and t.balance is not None else None)
@@ -273,8 +286,11 @@ class WholeBodyIK:
             st.target[self.palm_pos[s], :3] = tg.palm_pos[s]
             st.target[self.palm_dir[s], :3] = tg.palm_dir[s]
         # a held stance foot keeps its floor rows: a foot the ankle cannot keep flat (a deep squat, a
-        # hold being let go or taken up) would otherwise tilt its heel or toe into the floor
+        # hold being let go or taken up) would otherwise tilt its heel or toe into the floor. The settled
+        # first frame (the seam a walk-up ends in, measured against its ZMP gate) leaves them to the
+        # stance terms, which put the soles flat on the floor
         held = tuple(bool(tg.stance[s]) and not tg.foot_xy_free for s in range(2))
+        self._skip = self._settle_skip.get(held) if self._settling else None
         self._balance_on = self.support is not None and all(held)
         self._root_z_max = float(tg.root_z_max)
 
@@ -339,7 +355,7 @@ class WholeBodyIK:
         ub = np.minimum(np.minimum(ub, ub_v - moved), trust * self._trust)
         ub[2] = max(ub[2], lb[2])  # a pelvis above its cap comes down as fast as the step limits allow
         if self.collision is not None:
-            rows = self.collision.rows(cfg.data, self.act)
+            rows = self.collision.rows(cfg.data, self.act, skip=self._skip)
             A, b = rows.A, rows.b
         else:
             A, b = np.zeros((0, self.act.size)), np.zeros(0)
@@ -360,8 +376,11 @@ class WholeBodyIK:
     def solve(self, tg: FrameTargets, settle: bool = False) -> FrameResult:
         """Solve one frame from the current state (warm start). ``settle``: first frame of a motion
         (many steps, no speed limits, no acceleration term)."""
+        self._settling = settle
         self._set_targets(tg)
-        self.q_hold = None if settle or self._q_prev is None else self._q_prev
+        # like the acceleration term, from the third frame on: the second frame moves freely off the
+        # settled first one (the seam a walk-up ends in takes its velocity from them)
+        self.q_hold = None if settle or self._q_prev2 is None else self._q_prev
         if settle or self._q_prev is None:
             self.q_pred = None
             lb_v = np.full(self.act.size, -np.inf)

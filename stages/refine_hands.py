@@ -1,7 +1,9 @@
 """Stage ``refine_hands`` (per clip): contact-aware arm + finger refinement with force closure.
 
 Inputs: the ``retarget`` artifact (body qpos, object trajectory) and the ``load``
-artifact (SMPL-H joints incl. fingers, contact labels) of one clip. Per frame
+artifact (SMPL-H joints incl. fingers, contact labels, the captured object
+trajectory) of one clip; where retarget lowered the object, the human joints
+are moved with it (object frame of the captured pose to the world by the used one). Per frame
 the 14 arm joints and the 12 actuated finger joints are refined by one casadi /
 IPOPT NLP built once and warm-started frame to frame (:mod:`grasp.problem`):
 fingertips onto the object-surface points nearest the human fingertips, the
@@ -65,6 +67,7 @@ from models.robot import names
 from models.robot.inspire_hand import couple
 from pipeline.stage import Inputs, Metrics, StageError, StageParams
 from pipeline.store import ArtifactWriter
+from retarget.contacts import to_object_frame, to_world
 from schemas import SchemaError
 from schemas.clip import Clip
 from schemas.refine_hands import RefinedHands
@@ -117,16 +120,22 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     fingers = np.asarray(ik.finger_qpos, dtype=np.float64)
     obj_pose = np.asarray(ik.object_pose, dtype=np.float64)
     try:
-        human = Clip.read(ld, only=("joints", "contact"))
+        human = Clip.read(ld, only=("joints", "contact", "object_pose"))
     except SchemaError as e:
         raise StageError(f"{unit}: load artifact: {e}") from e
     joints = np.asarray(human.joints, dtype=np.float64)
+    captured = np.asarray(human.object_pose, dtype=np.float64)
     contact = np.asarray(human.contact)
     joint_names = tuple(human.joint_names)
     if not (qpos.shape[0] == joints.shape[0] == obj_pose.shape[0]):
         raise StageError(f"{unit}: frame counts differ (retarget {qpos.shape[0]}, load {joints.shape[0]})")
     if not np.all(np.isfinite(qpos)):
         raise StageError(f"{unit}: retarget qpos has non-finite values")
+    if captured.shape != obj_pose.shape:
+        raise StageError(f"{unit}: object poses differ in shape (retarget {obj_pose.shape}, load {captured.shape})")
+    # the human's grasp is where it is on the object: where retarget lowered the object (its reach
+    # adaptation), the human joints move with it, so the targets are the same points of the object
+    joints = to_world(to_object_frame(joints, captured), obj_pose)
     obj = objects.get(obj_name)
     res = refine_clip(qpos, fingers, obj_pose, joints, contact, joint_names, obj, _config(params))
 

@@ -124,6 +124,11 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     except TableError as e:
         raise StageError(f"{unit}: retargeting table: {e}") from e
 
+    if not res.reach.restored:
+        log.warning("%s: reach score %.3f < %.2f even with the object's lift scaled by %.2f (contact "
+                    "preservation %.3f, held stance soles on the floor %.3f); using that factor", unit,
+                    res.reach.score, params.reach_threshold, res.reach.factor, res.metrics["contact_preservation"],
+                    res.summary["stance_grounded_frac"])
     poses = res.fk
     Retargeted(
         qpos=res.qpos, qvel=res.qvel, finger_qpos=res.finger_qpos, object_pose=res.object_pose,

@@ -104,12 +104,17 @@ hand_weights: {contact_pos: 40.0, contact_normal: 3.0}
 
 # Regularisation (weights per DoF): damping on the step (damping), pull towards
 # the constant-velocity prediction (acceleration), pull towards the previous
-# frame's solution (velocity), weak posture towards `tpose`-free neutral (all
-# zeros except the home leg bend). The acceleration term alone is an
-# underdamped filter: e_t = c (2 e_{t-1} - e_{t-2}) has complex roots of modulus
-# sqrt(c) for any c < 1, so the pelvis rang at ~3 Hz (6 cm in a crouch where the
-# person stays within 1 cm); the velocity term damps it.
-regularization: {damping: 1.0, acceleration: 2.0, velocity: 2.0, posture: 0.1}
+# frame's solution on the floating base and the legs from the third frame on
+# (velocity), weak posture towards `tpose`-free neutral (all zeros except the
+# home leg bend). The acceleration term alone is an underdamped filter:
+# e_t = c (2 e_{t-1} - e_{t-2}) has complex roots of modulus sqrt(c) for any
+# c < 1, so the pelvis rings at ~3 Hz (6 cm in synth_largebox_000's crouch,
+# where the person stays within 1 cm). velocity 2.0 damps it, but it is OFF: on
+# all DoFs it made the palms lag their contact targets (that clip's refine hold
+# rate 0.90 -> 0.05-0.20); on the base and legs only, the seam frames of
+# sub10_largebox_049 changed enough that all 5 of its walk-ups failed the ZMP
+# gate (zmp_inside_frac 0.997-0.999; docs/stages.md, retarget).
+regularization: {damping: 1.0, acceleration: 2.0, velocity: 0.0, posture: 0.1}
 
 # Joint speed limits (rad/s) by joint-name prefix match; root limits in m/s and rad/s.
 velocity_limits:

@@ -482,16 +482,30 @@ def test_stance_hold_is_taken_up_after_touch_down():
     assert np.allclose(hold_weights(st, 2, 0), hold_weights(st, 2))
 
 
-def test_velocity_term_pulls_towards_the_previous_frame(ikm):
-    """Warm-started frames carry a diagonal term ``w_velocity (q (-) q_prev)`` at the table's weight; the
-    settled first frame has none (nothing to pull towards)."""
+def test_velocity_term_pulls_towards_the_previous_frame(tmp_path):
+    """With the table's ``regularization.velocity`` set (the default table: 0, off), from the third frame
+    on a diagonal term ``w_velocity (q (-) q_prev)`` on the floating base and the legs (waist and arms: 0);
+    the settled first frame and the second have none."""
+    raw = yaml.safe_load(DEFAULT_TABLE.read_text())
+    assert raw["regularization"]["velocity"] == 0.0
+    raw["regularization"]["velocity"] = 2.0
+    p = tmp_path / "damped.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    load_table.cache_clear()
+    try:
+        ikm = ik_model("largebox", p)
+    finally:
+        load_table.cache_clear()
     q = _straight_legs(ikm)
     ik = WholeBodyIK(ikm, 30.0, SolverConfig(collisions=False))
-    w = ikm.table.regularization["velocity"]
-    assert w > 0 and np.allclose(ik.w_velocity[ik.act], w)
+    n_leg = len(names.LEG_JOINTS)
+    assert np.allclose(ik.w_velocity[ik.act[:6]], 2.0) and np.allclose(ik.w_velocity[ikm.body_dofs[:n_leg]], 2.0)
+    assert np.allclose(ik.w_velocity[ikm.body_dofs[n_leg:]], 0.0) and ikm.body_dofs.size > n_leg
     ik.reset(q)
     tg = _fk_targets(ikm, q)
     ik.solve(tg, settle=True)
+    assert ik.q_hold is None
+    ik.solve(tg)  # the second frame moves freely off the settled first
     assert ik.q_hold is None
     prev = ik.qpos.copy()
     ik.solve(tg)

@@ -10,8 +10,11 @@ from grasp import problem as grasp_problem
 from grasp.metrics import METRIC_KEYS
 from grasp.problem import relaxed_fingers
 from grasp.refine import RefineConfig
+from grasp.targets import fingertip_targets
+from models import objects
 from models.robot import names
 from pipeline.store import ArtifactStore
+from retarget.contacts import to_object_frame
 from stages import load, refine_hands, retarget
 
 CLIP = "sub10_largebox_049"
@@ -68,7 +71,7 @@ def run(store, monkeypatch_module):
     cfg = RefineConfig(problem=refine_hands._config(params).problem, inject_failure=(inject,))
     monkeypatch_module.setattr(refine_hands, "_config", lambda p: cfg)
     art, m = run_clip(refine_hands, store, CLIP, "f" * 64, params, retarget=rs, load=ls)
-    return art, m, rs, inject, builds
+    return art, m, rs, inject, builds, ls
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +82,7 @@ def monkeypatch_module():
 
 
 def test_end_to_end_outputs_and_metrics(run):
-    art, m, rs, _, builds = run
+    art, m, rs, _, builds, _ = run
     t = SOLVE.stop - SOLVE.start
     assert art["qpos"].shape == (t, 36) and art["finger_actuated"].shape == (t, 12)
     assert art["finger_qpos"].shape == (t, 24) and art["robot_qpos"].shape == (t, names.NQ_ROBOT)
@@ -96,8 +99,30 @@ def test_end_to_end_outputs_and_metrics(run):
     assert len(art.table("frames")) == t and len(art.table("hold")) == 4
 
 
+def test_targets_follow_the_object_where_retarget_lowered_it(run):
+    """On this clip retarget lowers the carried box (its reach adaptation); the fingertip and palm targets
+    are the points of the object the human hand is at, so in the object's frame they equal the targets
+    computed from the human joints and the captured object pose."""
+    art, _, rs, _, _, la = run
+    assert rs.attrs["object_height_scale"] < 1.0
+    used, captured = np.asarray(rs["object_pose"], dtype=np.float64), np.asarray(la["object_pose"], dtype=np.float64)
+    assert np.abs(used[:, 2] - captured[:, 2]).max() > 0.05  # the sliced frames are carried frames
+    obj = objects.get(rs.attrs["object"])
+    tg = fingertip_targets(np.asarray(la["joints"], dtype=np.float64), np.asarray(la["contact"]),
+                           tuple(la.attrs["joint_names"]), captured, obj)
+    lab = np.asarray(art["tip_label"], dtype=bool)
+    assert lab.any()
+    np.testing.assert_array_equal(lab, tg.label)
+    stored = to_object_frame(np.asarray(art["tip_target"], dtype=np.float64), used)
+    np.testing.assert_allclose(stored[lab], to_object_frame(tg.target, captured)[lab], atol=2e-4)
+    palm = np.asarray(art["palm_label"], dtype=bool)
+    assert palm.any()
+    stored = to_object_frame(np.asarray(art["palm_target"], dtype=np.float64), used)
+    np.testing.assert_allclose(stored[palm], to_object_frame(tg.palm_target, captured)[palm], atol=2e-4)
+
+
 def test_pelvis_legs_and_waist_stay_exactly_at_ik(run):
-    art, _, rs, _, _ = run
+    art, _, rs, _, _, _ = run
     q, q_ik = np.asarray(art["qpos"]), np.asarray(rs["qpos"])
     fixed = [0, 1, 2, 3, 4, 5, 6] + [7 + names.BODY_JOINTS.index(j) for j in names.LEG_JOINTS + names.WAIST_JOINTS]
     assert np.array_equal(q[:, fixed], q_ik[:, fixed])
@@ -106,7 +131,7 @@ def test_pelvis_legs_and_waist_stay_exactly_at_ik(run):
 
 
 def test_no_contact_frames_pass_through_relaxed_and_are_counted(run):
-    art, m, rs, _, _ = run
+    art, m, rs, _, _, _ = run
     status = np.asarray(art["status"])
     lab = np.asarray(art["tip_label"])
     passed = ~lab.any(axis=1)
@@ -125,7 +150,7 @@ def test_no_contact_frames_pass_through_relaxed_and_are_counted(run):
 
 
 def test_a_solver_failure_keeps_ik_and_is_flagged(run):
-    art, m, rs, inject, _ = run
+    art, m, rs, inject, _, _ = run
     status = np.asarray(art["status"])
     assert status[inject] == 2 and m["failed_frames"] == 1
     arm = [7 + names.BODY_JOINTS.index(j) for j in names.ARM_JOINTS]
@@ -139,7 +164,7 @@ def test_output_is_a_drop_in_source_for_approach(run):
     ``source_stage``: refine_hands writes them with retarget's names, shapes and meaning."""
     from stages import approach
 
-    art, _, rs, _, _ = run
+    art, _, rs, _, _, _ = run
     t = SOLVE.stop - SOLVE.start
     assert art["qpos"].shape == (t, 36) and art["finger_qpos"].shape == (t, 24)
     assert art["object_pose"].shape == (t, 7)
