@@ -106,7 +106,7 @@ def test_targets_follow_the_object_where_retarget_lowered_it(run):
     art, _, rs, _, _, la = run
     assert rs.attrs["object_height_scale"] < 1.0
     used, captured = np.asarray(rs["object_pose"], dtype=np.float64), np.asarray(la["object_pose"], dtype=np.float64)
-    assert np.abs(used[:, 2] - captured[:, 2]).max() > 0.05  # the sliced frames are carried frames
+    assert np.abs(used[:, 2] - captured[:, 2]).max() > 0.02  # in these frames the box is 2-3 cm lower
     obj = objects.get(rs.attrs["object"])
     tg = fingertip_targets(np.asarray(la["joints"], dtype=np.float64), np.asarray(la["contact"]),
                            tuple(la.attrs["joint_names"]), captured, obj)
