@@ -119,10 +119,14 @@ profiles:
     # planning takes ~30 s per second of motion on 2 cores (~11 min for one 21.6 s walk-up), more than
     # make run's budget: the smoke run plans nothing; `--profile cpu` or `--set feasible.select=[UNIT]` plans
     feasible: {select: []}
+    # the interaction at half its captured speed: a person lifts the box ~1 m/s, faster than the G1's
+    # arms (PD gains as in training) carry it by squeeze; the walk-up keeps its own timing (docs/stages.md)
+    annotate: &cpu_tempo {interaction_tempo: 0.5}
     train: &cpu_train {backend: cpu, worlds: 64, iterations: 30, actor_hidden: 256, critic_hidden: 256,
                        critic_blocks: 1, checkpoint_every: 10}
     export: {keep: all}    # a few-minute policy rarely finishes a reference: keep every episode
   cpu:                     # CPU, every reference planned (hours); training as in smoke
+    annotate: *cpu_tempo
     train: *cpu_train
     export: {keep: all}
   full:                    # GPU machine (mujoco_warp), the paper's sizes, 100k iterations; no CPU planning

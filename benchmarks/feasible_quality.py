@@ -79,7 +79,8 @@ def main() -> None:
     ap.add_argument("--units", nargs="*", help="annotate unit globs (default: the real ones and one per object)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="feasible param override k=v")
     ap.add_argument("--budget-s", type=float, default=None, help="planning time per reference (s)")
-    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "feasible")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "feasible",
+                    help="rows.json and, per reference, <unit>.npz with the executed plan and the reference")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     for noisy in ("models", "matplotlib"):
@@ -106,6 +107,11 @@ def main() -> None:
                "retries": res.retries, **verdict.errors}
         rows.append(row)
         log.info("%s", json.dumps(row))
+        # the executed plan beside the reference, to inspect where it failed (numpy arrays, no pickles)
+        np.savez_compressed(args.out / f"{unit}.npz", ref_qpos=ref.qpos, ref_object_pose=ref.object_pose,
+                            ref_phase=np.asarray(ref.phase), exec_qpos=plan.exec_qpos,
+                            exec_object_pose=plan.exec_object_pose, contact_force=plan.contact_force,
+                            ctrl=plan.ctrl, fps=target.fps)
         (args.out / "rows.json").write_text(json.dumps(rows, indent=1))
     t = Table(title=f"Sampling planner ({params.samples} samples x {params.iterations} iterations, "
                     f"{params.horizon_knots * params.knot_steps / 50:.1f} s horizon, {params.threads} threads)")

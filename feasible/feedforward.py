@@ -20,8 +20,9 @@ must supply:
 * the floating base: its six generalised forces cannot be actuated, so they
   are supplied by the stance feet (a foot is in stance when its ankle frame is
   within ``stance_height_m`` of the floor and slower than ``stance_speed_m_s``;
-  with no foot in stance, both). The feet's wrenches are the least-squares
-  (slightly regularised) solution of ``J_root^T W = f_root``; what is left
+  with neither, the lower foot: a foot in the air cannot push). The feet's
+  wrenches are the least-squares (slightly regularised) solution of
+  ``J_root^T W = f_root``; what is left
   over (``residual``) measures how far the reference is from being
   dynamically consistent.
 
@@ -42,7 +43,7 @@ from feasible.target import PlanTarget
 from models.robot import names
 from spatial.transforms import quat_conj, quat_rotate
 
-__all__ = ["FeedforwardConfig", "Feedforward", "feedforward_targets"]
+__all__ = ["FeedforwardConfig", "Feedforward", "feedforward_targets", "stance_feet"]
 
 F64 = NDArray[np.float64]
 
@@ -55,13 +56,15 @@ PALM_SITES = tuple(names.hand_name(s, names.HAND_LOCAL_PALM_SITE) for s in names
 @dataclass(frozen=True)
 class FeedforwardConfig:
     """stance_height_m: ankle-roll frame height (m) below which a foot can be in stance (the sole is
-    3.5 cm below it); stance_speed_m_s: and slower than this (m/s); smooth_frames: moving-average
+    3.5 cm below it, so 1 cm of slack: the retarget keeps held soles within 5 mm of the floor and a
+    captured step lands a few mm higher; at 2 mm of slack no foot was in stance in 89 % of a captured
+    carry walk's frames); stance_speed_m_s: and slower than this (m/s); smooth_frames: moving-average
     window of the finite-difference accelerations (frames, odd); regularization: of the foot-wrench
     least squares; carried_height_m: the object counts as carried when the hands are expected on it
     and it is this much above its height at frame 0; gravity_only: ignore the reference accelerations
     (quasi-static torques)."""
 
-    stance_height_m: float = 0.037
+    stance_height_m: float = 0.045
     stance_speed_m_s: float = 0.15
     smooth_frames: int = 5
     regularization: float = 1e-3
@@ -97,11 +100,16 @@ def _point_jacobian(m: mujoco.MjModel, d: mujoco.MjData, body: int, point: F64) 
     return np.vstack([jp, jr])
 
 
-def _stance(target: PlanTarget, cfg: FeedforwardConfig) -> NDArray[np.bool_]:
+def stance_feet(target: PlanTarget, cfg: FeedforwardConfig) -> NDArray[np.bool_]:
+    """``(T, 2)`` the feet (left, right) that carry the body at each frame of ``target``: low and slow
+    enough (`FeedforwardConfig`), or, where neither is, the lower one (ties: both)."""
     idx = [names.TRACKED_LINKS.index(f) for f in FEET]
     p = target.link_pos[:, idx]
     v = np.linalg.norm(np.gradient(p, 1.0 / target.fps, axis=0), axis=-1)
-    return (p[..., 2] < cfg.stance_height_m) & (v < cfg.stance_speed_m_s)
+    on = (p[..., 2] < cfg.stance_height_m) & (v < cfg.stance_speed_m_s)
+    z = p[..., 2]
+    lower = z <= z.min(axis=1, keepdims=True)
+    return np.where(on.any(axis=1, keepdims=True), on, lower)
 
 
 def feedforward_targets(em: EnvModel, target: PlanTarget, cfg: FeedforwardConfig | None = None) -> Feedforward:
@@ -116,7 +124,7 @@ def feedforward_targets(em: EnvModel, target: PlanTarget, cfg: FeedforwardConfig
         np.gradient(target.qvel, 1.0 / target.fps, axis=0), cfg.smooth_frames)
     obj_acc = np.zeros((n, 6)) if cfg.gravity_only else _smooth(
         np.gradient(target.object_vel, 1.0 / target.fps, axis=0), cfg.smooth_frames)
-    stance = _stance(target, cfg)
+    stance = stance_feet(target, cfg)
     lifted = target.object_pos[:, 2] > target.object_pos[0, 2] + cfg.carried_height_m
     carried = target.hand_expected.any(axis=1) & lifted
     feet = [m.body(f).id for f in FEET]
@@ -149,7 +157,7 @@ def feedforward_targets(em: EnvModel, target: PlanTarget, cfg: FeedforwardConfig
                 # the object pushes back on each palm with -load/k: the joints must add J^T load/k
                 f += jac.T @ (load / len(hands))
             f[ov:ov + 6] = 0.0
-        on = [k for k in range(2) if stance[t, k]] or [0, 1]
+        on = [k for k in range(2) if stance[t, k]]
         jac = np.vstack([_point_jacobian(m, d, feet[k], d.xpos[feet[k]] + d.xmat[feet[k]].reshape(3, 3) @ SOLE)
                          for k in on])
         a = jac[:, :6].T

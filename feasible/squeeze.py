@@ -1,8 +1,12 @@
 """Squeeze in the plan's targets: where a hand is expected on the object, its palm target goes inside it.
 
 A kinematic reference puts the palms on the object's surface; position-controlled
-arms then press with no force and the object slides out (a squeeze that holds
-needs its target ~2 cm inside the surface). Per frame with a hand expected in
+arms then press with no force and the object slides out. A target 2 cm inside
+the surface holds a box at rest (the hold trial of ``grasp``); lifting and
+carrying it needs more: with the body held to its reference, a 2 kg box lifted
+at 0.5 m/s slid 12-38 cm down between palms 2 cm in (12-20 N per hand) and
+stayed within 5 cm over the 3 s replayed with 5 cm (40-100 N), the default ``depth``
+(docs/stages.md, ``feasible``). Per frame with a hand expected in
 contact, the arm's PD targets get the offset that, linearised, moves the palm
 centre ``depth`` m along the inward surface normal at the surface point nearest
 it (`models.geometry` SDF of the object at its reference pose), and the actuated
@@ -41,7 +45,7 @@ class SqueezeConfig:
     """depth: palm target inside the surface (m); finger_close: extra closure of the actuated fingers
     (rad); ramp_s: ramp in/out time (s)."""
 
-    depth: float = 0.02
+    depth: float = 0.05
     finger_close: float = 0.3
     ramp_s: float = 0.2
 

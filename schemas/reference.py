@@ -48,8 +48,9 @@ class Reference(BodyTrajectory):
                                       doc="(T, L) labels in {-1, 0, 1}")
     hand_expected_contact: np.ndarray = array(bool, attrs={"hands": ["left", "right"]},
                                               doc="(T, 2) left, right palm label == 1")
-    phase: np.ndarray = array(np.int8, attrs={"values": {"0": "prefix", "1": "interaction"}}, optional=True,
-                              doc="(T,) walk-up prefix or interaction")
+    phase: np.ndarray = array(np.int8, attrs={"values": {"0": "prefix", "1": "interaction",
+                                                         "2": "carry walk (re-made)"}}, optional=True,
+                              doc="(T,) walk-up prefix, interaction, or a carry re-made as the G1's walk")
 
     fps: float = attr(doc="frame rate (Hz)")
     object: str = attr(doc="library object name")
@@ -64,6 +65,7 @@ class Reference(BodyTrajectory):
     delta_contact_m: float = attr(0.02, doc="label 1 at or below this distance (m)")
     delta_far_m: float = attr(0.10, doc="label -1 above this distance (m)")
     backend: str | None = attr(None, doc="walk-up backend")
+    interaction_tempo: float = attr(1.0, doc="the interaction played at this fraction of its captured speed")
     quat_convention: str = attr("wxyz")
     frame: str = attr("world, z up, metres")
 

@@ -7,6 +7,12 @@ one output period is dropped). Positions are interpolated linearly,
 rotations by slerp of (w, x, y, z) quaternions (shortest arc), discrete
 labels take the nearest source frame.
 
+`ResampleGrid.warped` plays each source segment at its own fraction
+``tempo`` of the source's speed (a time warp: one output second covers
+``tempo`` source seconds there), `ResampleGrid.slowed` one tempo from a source
+frame on; ``rate`` holds that factor per output frame, so a derivative of the
+interpolant is the source slope times ``rate``.
+
 Example:
     >>> import numpy as np
     >>> g = ResampleGrid.between(5, 60.0, 30.0)
@@ -35,12 +41,15 @@ class ResampleGrid:
         alpha: ``(m,)`` fraction in ``[0, 1]`` of the way to frame ``i0 + 1``.
         src_fps: source rate (Hz).
         dst_fps: output rate (Hz).
+        rate: ``(m,)`` source seconds per output second at each output frame (1 without a time warp), or
+            ``None`` for 1 everywhere.
     """
 
     i0: NDArray[np.int64]
     alpha: NDArray[np.float64]
     src_fps: float
     dst_fps: float
+    rate: NDArray[np.float64] | None = None
 
     @classmethod
     def between(cls, n: int, src_fps: float, dst_fps: float) -> ResampleGrid:
@@ -49,13 +58,49 @@ class ResampleGrid:
             raise ValueError(f"need at least 2 frames to resample, got {n}")
         if not (src_fps > 0 and dst_fps > 0):
             raise ValueError(f"frame rates must be positive, got {src_fps} and {dst_fps}")
-        duration = (n - 1) / src_fps
-        m = int(np.floor(duration * dst_fps + 1e-9)) + 1
-        u = np.arange(m) * (src_fps / dst_fps)
+        return cls.slowed(n, src_fps, dst_fps, n - 1, 1.0)
+
+    @classmethod
+    def slowed(cls, n: int, src_fps: float, dst_fps: float, from_frame: int, tempo: float) -> ResampleGrid:
+        """The grid taking ``n`` frames at ``src_fps`` to ``dst_fps``, at the source's speed up to source
+        frame ``from_frame`` and at ``tempo`` (0 < tempo <= 1) times it after: the part after
+        ``from_frame`` lasts ``1 / tempo`` times longer. Output frames stay ``1 / dst_fps`` apart."""
+        if not 0 <= from_frame <= n - 1:
+            raise ValueError(f"from_frame must be a frame index in [0, {n - 1}], got {from_frame}")
+        if not 0.0 < tempo <= 1.0:
+            raise ValueError(f"tempo must be in (0, 1], got {tempo}")
+        return cls.warped(n, src_fps, dst_fps, np.where(np.arange(max(n - 1, 0)) >= from_frame, tempo, 1.0))
+
+    @classmethod
+    def warped(cls, n: int, src_fps: float, dst_fps: float, tempo: np.ndarray) -> ResampleGrid:
+        """The grid taking ``n`` frames at ``src_fps`` to ``dst_fps`` with source segment ``k`` (frame ``k``
+        to ``k + 1``) played at ``tempo[k]`` (0 < tempo <= 1) times the source's speed: it lasts
+        ``1 / (tempo[k] src_fps)`` output seconds. Output frames stay ``1 / dst_fps`` apart; an output
+        frame on a segment boundary takes the speed of the segment it starts."""
+        if n < 2:
+            raise ValueError(f"need at least 2 frames to resample, got {n}")
+        if not (src_fps > 0 and dst_fps > 0):
+            raise ValueError(f"frame rates must be positive, got {src_fps} and {dst_fps}")
+        tempo = np.asarray(tempo, dtype=np.float64)
+        if tempo.shape != (n - 1,):
+            raise ValueError(f"tempo must have one value per source segment ({n - 1}), got shape {tempo.shape}")
+        if not np.all((tempo > 0.0) & (tempo <= 1.0)):
+            raise ValueError(f"tempo must be in (0, 1], got values in [{tempo.min()}, {tempo.max()}]")
+        seg = 1.0 / (src_fps * tempo)  # output seconds per source segment
+        t_src = np.r_[0.0, np.cumsum(seg)]  # output time of every source frame
+        m = int(np.floor(t_src[-1] * dst_fps + 1e-9)) + 1
+        t = np.arange(m) / dst_fps
+        k = np.clip(np.searchsorted(t_src, t + 1e-12, side="right") - 1, 0, n - 2)
+        u = k + (t - t_src[k]) / seg[k]  # fractional source frame
         i0 = np.minimum(np.floor(u + 1e-9).astype(np.int64), n - 2)
         alpha = np.clip(u - i0, 0.0, 1.0)
         alpha[np.abs(alpha) < 1e-9] = 0.0
-        return cls(i0, alpha, float(src_fps), float(dst_fps))
+        rate = None if np.all(tempo == 1.0) else tempo[k]
+        return cls(i0, alpha, float(src_fps), float(dst_fps), rate)
+
+    def speed(self) -> NDArray[np.float64]:
+        """``(m,)`` source seconds per output second at each output frame (`rate`, ones without a warp)."""
+        return np.ones(self.n) if self.rate is None else self.rate
 
     @property
     def n(self) -> int:

@@ -36,6 +36,11 @@ class Params(StageParams):
     delta_contact_m: float = Field(0.02, gt=0, description="label 1 at or below this distance (m)")
     delta_far_m: float = Field(0.10, gt=0, description="label -1 above this distance (m)")
     test_clips: list[str] = Field(["sub10_largebox_049"], description="globs of clip ids in the test split")
+    interaction_tempo: float = Field(1.0, gt=0, le=1, description="the captured interaction (from the seam on) "
+                                     "played at this fraction of its captured speed; the walk-up and a re-made "
+                                     "carry walk keep their timing")
+    carry_ramp_s: float = Field(0.8, ge=0, description="a re-made carry walk's first and last seconds (in double "
+                                "support) that ramp from interaction_tempo to its own pace (continuous velocity)")
 
     @model_validator(mode="after")
     def _order(self):
@@ -56,13 +61,14 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     split = split_of(inputs.unit.clip, params.test_clips)
     ref = build_reference(walk.qpos, walk.finger_qpos, walk.object_pose, np.asarray(walk.phase), float(walk.fps),
                           params.fps, obj_name, inputs.unit.clip, split,
-                          ContactThresholds(params.delta_contact_m, params.delta_far_m), backend=walk.backend)
+                          ContactThresholds(params.delta_contact_m, params.delta_far_m), backend=walk.backend,
+                          tempo=params.interaction_tempo, carry_ramp_s=params.carry_ramp_s)
     ref.write(out)
     if walk.split not in (None, split):
         log.warning("%s: approach split %r differs from annotate's %r (test_clips differ)", unit, walk.split, split)
     lab, hand, ph, t = ref.contact_label, ref.hand_expected_contact, ref.phase, ref.frames
     seam_out = ref.seam_index
-    inter = ph == 1
+    inter = ph >= 1
     metrics: Metrics = {
         "frames": int(t), "duration_s": float((t - 1) / params.fps), "seam_index": seam_out,
         "label_contact_frac": float((lab == 1).mean()), "label_ambiguous_frac": float((lab == 0).mean()),

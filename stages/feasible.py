@@ -58,8 +58,10 @@ class Params(StageParams):
     noise_legs: float = Field(0.10, ge=0, description="knot residual std, legs (rad)")
     noise_waist: float = Field(0.05, ge=0, description="knot residual std, waist (rad)")
     noise_arms: float = Field(0.05, ge=0, description="knot residual std, arms (rad)")
-    squeeze_depth_m: float = Field(0.02, ge=0, description="palm targets inside the surface where contact is expected")
-    finger_close: float = Field(0.3, ge=0, description="extra finger closure where contact is expected (rad)")
+    squeeze_depth_m: float = Field(SqueezeConfig().depth, ge=0,
+                                   description="palm targets inside the surface where contact is expected (m)")
+    finger_close: float = Field(SqueezeConfig().finger_close, ge=0,
+                                description="extra finger closure where contact is expected (rad)")
     backtrack_knots: int = Field(5, ge=1)
     max_retries: int = Field(3, ge=0)
     threads: int = Field(2, gt=0, description="rollout threads per unit")

@@ -9,7 +9,7 @@ import pytest
 from annotate.standing import standing_reference
 from env.references import ReferenceBank
 from feasible.cost import CostContext, failure, hand_object, root_position
-from feasible.feedforward import FeedforwardConfig, feedforward_targets
+from feasible.feedforward import FEET, FeedforwardConfig, feedforward_targets, stance_feet
 from feasible.planner import Planner, PlannerConfig, initial_state
 from feasible.rollouts import Rollouts, SensorView, planning_model
 from feasible.target import PlanTarget
@@ -82,6 +82,32 @@ def test_feedforward_removes_the_standing_sag(pm, target):
         d.ctrl[:] = ff.targets[t]
         mujoco.mj_step(pm.model, d, 4)
     assert abs(d.qpos[2] - target.root_pos[-1, 2]) < 0.01
+
+
+def test_stance_feet_are_the_low_slow_feet_or_else_the_lower_one(target):
+    """A foot carries the body when its ankle frame is below ``stance_height_m`` and slower than
+    ``stance_speed_m_s``; where neither foot is, only the lower one does (never a swinging foot)."""
+    import dataclasses
+
+    n = target.frames
+    lp = target.link_pos.copy()
+    il, ir = (names.TRACKED_LINKS.index(f) for f in FEET)
+    z = np.zeros((n, 2))
+    z[:] = 0.040                                    # both standing, 5 mm up: stance (1 cm of slack)
+    z[10:20, 1] = 0.10                              # right foot lifted: left alone
+    z[20:30] = [0.050, 0.070]                       # both above the slack: the lower (left) one
+    z[30:40] = [0.039, 0.039]                       # both low again
+    lp[:, il, 2], lp[:, ir, 2] = z[:, 0], z[:, 1]
+    lp[:, [il, ir], :2] = 0.0
+    lp[40:, ir, 0] = 0.02 * np.arange(n - 40)       # right foot sliding at 1 m/s: not in stance
+    st = stance_feet(dataclasses.replace(target, link_pos=lp), FeedforwardConfig())
+    cfg = FeedforwardConfig()
+    assert cfg.stance_height_m == pytest.approx(0.045)
+    np.testing.assert_array_equal(st[2:9], True)
+    np.testing.assert_array_equal(st[12:19], [[True, False]] * 7)
+    np.testing.assert_array_equal(st[22:29], [[True, False]] * 7)
+    np.testing.assert_array_equal(st[32:39], True)
+    np.testing.assert_array_equal(st[42:], [[True, False]] * (n - 42))
 
 
 def _view(q: np.ndarray, n_links: int) -> SensorView:

@@ -94,6 +94,62 @@ def test_resampled_to_50_hz_with_consistent_velocities(annotated):
     assert art.attrs["seam_index"] == 50 and art["phase"][50] == 1 and art["phase"][49] == 0
 
 
+def test_interaction_tempo_slows_only_the_interaction(store, annotated):
+    """At tempo 0.5 the 1 s interaction lasts 2 s: frame 50 + 2k is the tempo-1 frame 50 + k, every
+    interaction velocity (from the seam frame on) is half the captured one, the prefix is untouched."""
+    full, _ = annotated
+    art, m = run_stage(annotate, store, UnitPlan(name="slow__az0", clip="sub3_largebox_003",
+                                                 inputs={"approach": ["slow__az0"]}), "b" * 64,
+                       {"approach": {"slow__az0": _reference("sub3_largebox_003")}},
+                       annotate.Params(interaction_tempo=0.5))
+    n = art["qpos"].shape[0]
+    assert n == 151 and m["duration_s"] == pytest.approx(3.0) and art.attrs["interaction_tempo"] == 0.5
+    assert art.attrs["seam_index"] == 50 and full.attrs["interaction_tempo"] == 1.0
+    q, q1 = np.asarray(art["qpos"], dtype=np.float64), np.asarray(full["qpos"], dtype=np.float64)
+    np.testing.assert_array_equal(q[:51], q1[:51])
+    np.testing.assert_allclose(q[50::2], q1[50:], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(art["object_pose"])[50::2], np.asarray(full["object_pose"])[50:], atol=1e-6)
+    qv = np.asarray(art["qvel"], dtype=np.float64)
+    src_t = np.r_[np.arange(50) / 50.0, 1.0 + (np.arange(50, n) / 50.0 - 1.0) * 0.5]  # captured time (s)
+    slow = np.r_[np.ones(50), np.full(n - 50, 0.5)]  # the seam frame moves on slowly
+    want = np.broadcast_to((0.06 * np.cos(2 * src_t) * slow)[:, None], (n, 29))
+    np.testing.assert_allclose(qv[:, 6:], want, atol=2e-3)
+    np.testing.assert_allclose(qv[50:, :3], np.broadcast_to([0.05, 0.0, 0.0], (n - 50, 3)), atol=1e-5)
+    np.testing.assert_allclose(qv[50:, 3:6], np.broadcast_to([0.0, 0.0, 0.25], (n - 50, 3)), atol=1e-5)
+    np.testing.assert_array_equal(qv[:50], np.asarray(full["qvel"], dtype=np.float64)[:50])
+    # the velocities are still the slopes of the (slowed) interpolant
+    seg = np.floor(np.where(np.arange(n) > 50, 30 + (np.arange(n) - 50) * 0.3, np.arange(n) * 0.6) + 1e-9)
+    same = seg[1:] == seg[:-1]
+    np.testing.assert_allclose(((q[1:, 7:] - q[:-1, 7:]) * 50.0)[same], qv[:-1, 6:][same], atol=1e-5)
+    lab, lab1 = np.asarray(art["contact_label"]), np.asarray(full["contact_label"])
+    np.testing.assert_array_equal(lab[50::2], lab1[50:])
+
+
+def test_a_remade_carry_walk_keeps_its_pace_at_a_slow_tempo(store):
+    """Rows in phase 2 (a carry re-made as the G1's walk) keep their own timing at tempo 0.5 (no ramp here);
+    the captured interaction around them is slowed: source segments 30-38 and 50-59 at half speed, 39-49
+    (into, through and out of the walk) at full speed."""
+    src = _reference("sub3_largebox_003")
+    phase = np.r_[np.zeros(30, np.int8), np.ones(10, np.int8), np.full(10, 2, np.int8), np.ones(11, np.int8)]
+    src = MemorySource({**{k: src[k] for k in ("qpos", "finger_qpos", "object_pose", "footsteps", "path",
+                                                "stance", "zmp")}, "phase": phase}, dict(src.attrs), "approach")
+    art, m = run_stage(annotate, store, UnitPlan(name="carry__az0", clip="sub3_largebox_003",
+                                                 inputs={"approach": ["carry__az0"]}), "c" * 64,
+                       {"approach": {"carry__az0": src}}, annotate.Params(interaction_tempo=0.5, carry_ramp_s=0.0))
+    seg_s = np.where((np.arange(60) >= 30) & ((np.arange(60) < 39) | (np.arange(60) >= 50)), 2.0, 1.0) / FPS
+    t_src = np.r_[0.0, np.cumsum(seg_s)]  # output time of every source frame
+    n = int(np.floor(t_src[-1] * 50.0 + 1e-9)) + 1
+    assert art["qpos"].shape[0] == n and m["duration_s"] == pytest.approx((n - 1) / 50.0)
+    u = np.interp(np.arange(n) / 50.0, t_src, np.arange(61.0))  # fractional source frame per output frame
+    ph = np.asarray(art["phase"])
+    np.testing.assert_array_equal(ph, phase[np.floor(u + 0.5 - 1e-9).astype(int).clip(0, 60)])
+    # the root moves at 0.1 m/s as captured: full speed in the prefix and the walk, half in the slowed rows
+    k = np.clip(np.floor(u + 1e-9).astype(int), 0, 59)
+    want = 0.1 * np.where(seg_s[k] > 1.5 / FPS, 0.5, 1.0)
+    np.testing.assert_allclose(np.asarray(art["qvel"])[:, 0], want, atol=1e-6)
+    assert (ph == 2).sum() > 0 and art.attrs["seam_index"] == 50
+
+
 def test_body_poses_come_from_the_shared_fk(annotated):
     art, _ = annotated
     np.testing.assert_allclose(art["link_pos"][:, 0], art["qpos"][:, :3], atol=1e-5)
@@ -135,3 +191,17 @@ def test_reference_library_refuses_a_clip_in_both_splits(store, annotated):
         run_stage(reference_library, store, UnitPlan(name="all", clip="*"), "d" * 64,
                   {"annotate": {"a": annotated[0], "b": other}})
     assert "d" * 64 not in store.keys("reference_library", "all")  # nothing stored
+
+
+def test_the_walk_ramps_from_the_tempo_at_its_seams():
+    """The walk's segments ramp linearly from the tempo at each captured frame to 1, ``ramp`` segments in."""
+    from annotate.reference import segment_tempo
+
+    phase = np.r_[np.zeros(3), np.ones(3), np.full(10, 2), np.ones(3)].astype(np.int8)
+    got = segment_tempo(phase, 0.5, 4)
+    want = np.r_[np.ones(3), 0.5, 0.5,  # the prefix (and 2 -> 3 into the interaction), two captured segments
+                 0.5, 0.625, 0.75, 0.875, 1.0, 1.0, 1.0, 0.875, 0.75, 0.625, 0.5,  # the walk: 5 -> 6 ... 15 -> 16
+                 0.5, 0.5]
+    np.testing.assert_allclose(got, want)
+    np.testing.assert_array_equal(segment_tempo(phase, 0.5, 0), np.r_[np.ones(3), 0.5, 0.5, np.ones(11), 0.5, 0.5])
+    np.testing.assert_array_equal(segment_tempo(phase, 1.0, 4), np.ones(18))

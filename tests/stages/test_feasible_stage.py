@@ -56,3 +56,16 @@ def test_train_on_feasible_references(planned):
     m = pol.manifest["metrics"]
     assert m["iterations"] == TINY["iterations"] and m["references"] == "feasible"
     assert m["train_references"] == 1 and m["failed_plans_left_out"] == 0
+
+
+def test_the_stage_defaults_are_the_planner_library_defaults():
+    """One definition: the stage's params by default give the library's PlannerConfig (the squeeze depth was
+    once 2 cm in the stage and 5 cm in the library, and the stage ran with 2 cm)."""
+    from feasible.planner import PlannerConfig
+
+    cfg = feasible.planner_config(feasible.Params())
+    ref = PlannerConfig()
+    assert cfg.squeeze == ref.squeeze and cfg.noise == ref.noise and cfg.recovery == ref.recovery
+    assert (cfg.samples, cfg.iterations, cfg.knot_steps, cfg.horizon_knots, cfg.temperature, cfg.elite_frac,
+            cfg.anneal, cfg.residual_weight) == (ref.samples, ref.iterations, ref.knot_steps, ref.horizon_knots,
+                                                 ref.temperature, ref.elite_frac, ref.anneal, ref.residual_weight)
