@@ -2,7 +2,8 @@
 
 World frame z up, metres, seconds, radians, quaternions (w, x, y, z), at the
 source's ``fps``. Rows ``0 .. P-1`` are the prefix (``phase`` 0; ``seam_index`` =
-P), rows ``P ..`` the interaction from the seam frame on (``phase`` 1). During
+P), rows ``P ..`` the interaction from the seam frame on (``phase`` 1; 2 on the
+rows of a carry re-made as the G1's walk, ``carry_info["rows"]`` offset by P). During
 the prefix the fingers and the object are static at their seam values.
 ``footsteps``, ``path``, ``stance`` and ``zmp`` describe the planned walk.
 """
@@ -16,10 +17,12 @@ import numpy as np
 from schemas.base import array, attr, from_attr
 from schemas.trajectory import BodyTrajectory
 
-__all__ = ["Approach"]
+__all__ = ["Approach", "CARRY_PHASE"]
 
 F32, F64 = np.float32, np.float64
-PHASES = {"0": "prefix", "1": "interaction"}
+#: ``phase`` of the rows of a carry re-made as the G1's walk (`walk.carry`)
+CARRY_PHASE = 2
+PHASES = {"0": "prefix", "1": "interaction", str(CARRY_PHASE): "carry walk (re-made, walk.carry)"}
 
 
 @dataclass(kw_only=True)
@@ -32,7 +35,8 @@ class Approach(BodyTrajectory):
                                     doc="(P+T', 24) fingers (static at the seam values in the prefix)")
     object_pose: np.ndarray = array(F32, attrs={"layout": "x y z qw qx qy qz", "frame": "world",
                                                 "prefix": "static at the seam pose"}, doc="(P+T', 7)")
-    phase: np.ndarray = array(np.int8, attrs={"values": PHASES}, doc="(P+T',) 0 prefix, 1 interaction")
+    phase: np.ndarray = array(np.int8, attrs={"values": PHASES},
+                              doc="(P+T',) 0 prefix, 1 interaction, 2 re-made carry walk")
     footsteps: np.ndarray = array(F32, attrs={"layout": "x y yaw side(0 left, 1 right)"}, doc="(F, 4) planned")
     path: np.ndarray = array(F32, attrs={"layout": "x y (m, world)"}, doc="(N, 2) planned path")
     stance: np.ndarray = array(bool, attrs={"feet": ["left", "right"]}, doc="(P, 2) planned stance of the prefix")
@@ -61,3 +65,5 @@ class Approach(BodyTrajectory):
     attempt: int = attr(0, doc="the try that passed the gates")
     failed_tries: list = attr([], doc="what failed on earlier tries")
     backend_info: dict = attr({}, doc="the backend's figures (path length, duration, speed, generation time)")
+    carry: str = attr("captured", doc="captured | walk (the carry re-made as the G1's walk, phase 2)")
+    carry_info: dict = attr({}, doc="the carry re-make's rows, captured frames, footsteps and figures")

@@ -17,6 +17,13 @@ offset (seed from ``seed`` and the clip id), distance in
 (``walk.gates``) are measured on the MJCF. Up to ``max_retries`` retries:
 smaller steps, then path jitter, then a new seed (new distance and offset).
 
+Carry (``carry: walk``; the CPU profiles): the stretch where the object is
+held and the feet step is re-made as the G1's own walk (`walk.carry`:
+placo's LIPM walk along the captured route, the upper body and the object
+riding on it, both seams exact); ``phase`` 2 marks its rows, attrs ``carry``
+and ``carry_info`` hold its figures (the ZMP over the support, captured vs
+re-made). Where the clip has no carry walk, the interaction stays as captured.
+
 **Rejection**: a unit whose prefix fails the gates on every try is logged at
 ERROR level and fails with a ``StageError`` that lists the failed gates and
 their figures per try; it then has no artifact and downstream stages skip it
@@ -28,7 +35,7 @@ Output (`schemas.approach.Approach`; world z up, metres, seconds, wxyz; fps of t
 ``qpos (P+T', 36)``        prefix then interaction (from the seam frame on)
 ``finger_qpos (P+T', 24)`` fingers (static at the seam values in the prefix)
 ``object_pose (P+T', 7)``  object (static at its seam pose in the prefix)
-``phase (P+T',)``          0 prefix, 1 interaction
+``phase (P+T',)``          0 prefix, 1 interaction, 2 re-made carry walk
 ``footsteps (F, 4)``       x, y, yaw, side (0 left, 1 right)
 ``path (N, 2)``            planned path (xy)
 ``stance (P, 2)``          planned stance of the prefix (left, right)
@@ -47,6 +54,8 @@ from __future__ import annotations
 import hashlib
 import logging
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -75,6 +84,7 @@ from walk import (
     select_seam,
     stratified_starts,
 )
+from walk.carry import CARRY_PHASE, CarryConfig, remake_carry
 from walk.seam import stance_frame
 
 __all__ = ["Params", "run", "units", "HEADLINE", "SCHEMA", "SOURCE_STAGE"]
@@ -98,6 +108,9 @@ class Params(StageParams):
     max_retries: int = Field(3, ge=0, le=10)
     seam_window_s: float = Field(0.5, gt=0.0, le=3.0,
                                  description="the seam frame is chosen in the clip's first seam_window_s seconds")
+    carry: Literal["captured", "walk"] = Field(
+        "captured", description="captured: the interaction as captured; walk: its carry (object held, feet "
+        "stepping) re-made as the G1's own LIPM walk with the upper body and the object riding on it")
 
 
 def units(params: Params, upstream: Mapping[str, Sequence[UnitPlan]]) -> list[UnitPlan]:
@@ -136,6 +149,29 @@ def _interaction(art, unit: str, window_s: float) -> tuple[Interaction, int]:
     return Interaction(q[i:], fq[i:], op[i:], fps, obj), i
 
 
+def _remade_carry(inter: Interaction, unit: str, seed: int) -> tuple[Interaction, np.ndarray, dict[str, Any]]:
+    """The interaction with its carry re-made (`walk.carry`), its phase labels (1 captured, 2 re-made) and the
+    re-make's figures; the captured interaction where it has no carry walk or the walk generator gives up."""
+    phase = np.ones(len(inter.qpos), np.int8)
+    try:
+        remade = remake_carry(inter, CarryConfig(), seed)
+    except (RuntimeError, ValueError) as e:
+        log.warning("%s: the carry walk could not be made, the captured carry stays (%s: %s)", unit,
+                    type(e).__name__, str(e).splitlines()[0][:120] if str(e) else "")
+        return inter, phase, {"carry": "captured", "reason": f"walk generation failed: {type(e).__name__}"}
+    if remade is None:
+        log.info("%s: no carry walk in the interaction; it stays as captured", unit)
+        return inter, phase, {"carry": "captured", "reason": "no carry walk found"}
+    phase = np.ones(len(remade.qpos), np.int8)
+    phase[remade.rows[0]:remade.rows[1]] = CARRY_PHASE
+    info = {"carry": "walk", "rows": list(remade.rows), "captured_frames": [remade.captured.start, remade.captured.end],
+            "footsteps": remade.footsteps.tolist(), **remade.info}
+    log.info("%s: carry re-made: %.2f s captured -> %.2f s walked, ZMP over the support %.2f -> %.2f", unit,
+             remade.info["captured_duration_s"], remade.info["duration_s"], remade.info["zmp_inside_frac_captured"],
+             remade.info["zmp_inside_frac"])
+    return replace(inter, qpos=remade.qpos, finger_qpos=remade.finger_qpos, object_pose=remade.object_pose), phase, info
+
+
 def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     unit = inputs.unit
     if params.distance_max_m < params.distance_min_m:
@@ -145,6 +181,10 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     except BackendUnavailable as e:
         raise StageError(f"{unit.name}: {e}") from e
     inter, seam_src = _interaction(inputs.one(params.source_stage), unit.name, params.seam_window_s)
+    inter_phase = np.ones(len(inter.qpos), np.int8)
+    carry_info: dict[str, Any] = {"carry": "captured"}
+    if params.carry == "walk":
+        inter, inter_phase, carry_info = _remade_carry(inter, unit.name, _seed(unit.clip, params.seed))
     k = int(unit.key_extra["azimuth_index"])
     k_total = int(unit.key_extra["azimuths"])
     split = split_of(unit.clip, params.test_clips)
@@ -182,16 +222,21 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     Approach(
         qpos=np.vstack([res.qpos, inter.qpos]), finger_qpos=np.vstack([res.finger_qpos, inter.finger_qpos]),
         object_pose=np.vstack([res.object_pose, inter.object_pose]),
-        phase=np.r_[np.zeros(p, np.int8), np.ones(len(inter.qpos), np.int8)], footsteps=res.footsteps,
+        phase=np.r_[np.zeros(p, np.int8), inter_phase], footsteps=res.footsteps,
         path=res.path, stance=res.stance, zmp=res.zmp,
         clip=unit.clip, split=split, fps=inter.fps, object=inter.object_name, joint_names=list(names.BODY_JOINTS),
         finger_joint_names=list(names.HAND_JOINTS), source_stage=params.source_stage, seam_index=p,
         seam_source_index=seam_src, backend=backend.name, backend_version=backend.version, azimuth_index=k,
         azimuths=k_total, azimuth_rad=start.azimuth, distance_m=start.distance, start_xy=start.position.tolist(),
         target_xy=target.tolist(), heading_rad=heading, attempt=attempt, failed_tries=tries, backend_info=info,
+        carry=str(carry_info["carry"]), carry_info=carry_info,
     ).write(out)
     metrics: Metrics = {g: (int(m[g]) if g == "joint_limit_violations" else float(m[g])) for g in GATE_KEYS}
     metrics.update(passed=True, path_length_m=info["path_length_m"], duration_s=info["duration_s"],
-                   mean_speed_m_s=info["mean_speed_m_s"], generation_s=info["generation_s"], retries=attempt)
+                   mean_speed_m_s=info["mean_speed_m_s"], generation_s=info["generation_s"], retries=attempt,
+                   carry_walk=carry_info["carry"] == "walk")
+    if carry_info["carry"] == "walk":
+        metrics.update({f"carry_{k}": float(carry_info[k]) for k in
+                        ("duration_s", "captured_duration_s", "zmp_inside_frac", "zmp_inside_frac_captured")})
     log.info("%s: %s", unit.name, metrics)
     return metrics

@@ -35,7 +35,7 @@ from .footsteps import foot_corners
 from .measure import com_and_soles
 from .placo_robot import mjcf_joint_limits
 
-__all__ = ["GateConfig", "GATE_KEYS", "measure_prefix", "failed_gates"]
+__all__ = ["GateConfig", "GATE_KEYS", "measure_prefix", "failed_gates", "cart_table_zmp", "zmp_inside_support"]
 
 GATE_KEYS = ("terminal_joint_err_deg", "terminal_root_err_cm", "terminal_heading_err_deg", "seam_qd_jump_rad_s",
              "seam_root_v_jump_m_s", "stance_slip_mean_cm_s", "zmp_inside_frac", "joint_limit_violations",
@@ -65,6 +65,29 @@ def _inside_hull(pts: np.ndarray, p: np.ndarray, tol: float) -> bool:
     return bool(np.all(hull.equations[:, :2] @ p + hull.equations[:, 2] <= tol))
 
 
+def cart_table_zmp(com: np.ndarray, soles: np.ndarray, fps: float) -> np.ndarray:
+    """Cart-table ZMP ``c_xy - (c_z - z_sole) / g * c̈_xy`` (m, world) of a CoM path ``com (T, 3)`` at ``fps``
+    over the lower sole of ``soles (T, 2, 3)``; the acceleration is the central second difference (zero at
+    both ends)."""
+    dt = 1.0 / fps
+    acc = np.zeros_like(com)
+    acc[1:-1] = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt**2
+    return com[:, :2] - (com[:, 2:3] - soles[:, :, 2].min(axis=1, keepdims=True)) / 9.81 * acc[:, :2]
+
+
+def zmp_inside_support(zmp: np.ndarray, soles: np.ndarray, yaw: np.ndarray, supporting: np.ndarray,
+                       cfg: GateConfig = GateConfig()) -> np.ndarray:
+    """Per frame, whether ``zmp (T, 2)`` lies in the convex hull of the supporting soles (``supporting (T, 2)``,
+    left/right; both where neither), each a ``foot_length x foot_width`` rectangle at ``soles (T, 2, 3)``
+    with heading ``yaw (T, 2)``, within ``zmp_tol_m``."""
+    inside = np.zeros(len(zmp), dtype=bool)
+    for i in range(len(zmp)):
+        feet = [k for k in range(2) if supporting[i, k]] or [0, 1]
+        pts = np.vstack([foot_corners(soles[i, k], yaw[i, k], cfg.foot_length_m, cfg.foot_width_m) for k in feet])
+        inside[i] = _inside_hull(pts, zmp[i], cfg.zmp_tol_m)
+    return inside
+
+
 def measure_prefix(prefix: np.ndarray, interaction: np.ndarray, stance: np.ndarray, fps: float, object_name: str,
                    object_pose: np.ndarray, target_xy: np.ndarray,
                    cfg: GateConfig = GateConfig()) -> dict[str, float | int | bool]:
@@ -91,15 +114,9 @@ def measure_prefix(prefix: np.ndarray, interaction: np.ndarray, stance: np.ndarr
     st_next = np.vstack([st[1:], np.ones((1, 2), dtype=bool)])  # the seam frame stands on both feet
     st_int = st & st_next  # a foot in stance at both ends of the interval
     slip = float(100 * sv[st_int].mean()) if st_int.any() else 0.0
-    acc = np.zeros_like(com)
-    acc[1:-1] = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt**2
-    zmp = com[:, :2] - (com[:, 2:3] - soles[:, :, 2].min(axis=1, keepdims=True)) / 9.81 * acc[:, :2]
+    zmp = cart_table_zmp(com, soles, fps)
     on_floor = soles[:p, :, 2] < soles[p, :, 2].min() + cfg.floor_tol_m  # touching, planned stance or not
-    inside = np.zeros(p, dtype=bool)
-    for i in range(p):
-        feet = [k for k in range(2) if st[i, k] or on_floor[i, k]] or [0, 1]
-        pts = np.vstack([foot_corners(soles[i, k], yaw[i, k], cfg.foot_length_m, cfg.foot_width_m) for k in feet])
-        inside[i] = _inside_hull(pts, zmp[i], cfg.zmp_tol_m)
+    inside = zmp_inside_support(zmp[:p], soles[:p], yaw[:p], st | on_floor, cfg)
     lim = mjcf_joint_limits()
     lo = np.array([v[0] for v in lim.values()])
     hi = np.array([v[1] for v in lim.values()])

@@ -40,10 +40,10 @@ from .blend import blend_to_seam
 from .footsteps import place_footsteps
 from .measure import sole_frames
 from .path import PathConfig, plan_path
-from .placo_robot import make_robot, mjcf_joint_limits, placo_session
+from .placo_robot import clip_to_joint_limits, make_robot, placo_session, robot_row, set_row
 from .seam import stance_frame
 
-__all__ = ["LipmConfig", "LipmBackend", "object_footprint"]
+__all__ = ["LipmConfig", "LipmBackend", "object_footprint", "humanoid_parameters", "placo_footsteps"]
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +107,43 @@ def _interp_frame(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
     return out
 
 
+def humanoid_parameters(cfg: LipmConfig):
+    """``placo.HumanoidParameters`` of a walk (timings, CoM height, feet, ZMP margin)."""
+    import placo
+
+    p = placo.HumanoidParameters()
+    p.single_support_duration = cfg.single_support_s
+    p.single_support_timesteps = cfg.single_support_timesteps
+    p.double_support_ratio = cfg.double_support_ratio
+    p.startend_double_support_ratio = cfg.startend_double_support_ratio
+    p.planned_timesteps = 1000
+    p.walk_com_height = cfg.com_height_m
+    p.walk_foot_height = cfg.foot_height_m
+    p.walk_trunk_pitch = 0.0
+    p.walk_foot_rise_ratio = 0.2
+    p.foot_length = cfg.foot_length_m
+    p.foot_width = cfg.foot_width_m
+    p.feet_spacing = cfg.feet_spacing_m
+    p.zmp_margin = cfg.zmp_margin_m
+    p.foot_zmp_target_x = 0.0
+    p.foot_zmp_target_y = 0.0
+    return p
+
+
+def placo_footsteps(steps: np.ndarray, cfg: LipmConfig, final_frames: np.ndarray | None = None):
+    """``placo.Footsteps`` of ``steps (F, 4)`` (x, y, yaw, side; flat on the floor); the last two take
+    ``final_frames (2, 4, 4)`` (left, right sole frames) where given."""
+    import placo
+
+    footsteps = placo.Footsteps()
+    for i, (x, y, yaw, side) in enumerate(steps):
+        f = placo.Footstep(cfg.foot_width_m, cfg.foot_length_m)
+        f.side = placo.HumanoidRobot_Side.left if side == 0 else placo.HumanoidRobot_Side.right
+        f.frame = final_frames[int(side)] if (final_frames is not None and i >= len(steps) - 2) else _frame(x, y, yaw)
+        footsteps.append(f)
+    return footsteps
+
+
 class _MjCoM:
     """Whole-robot CoM (m, world) of one ``(36,)`` row on the MJCF (the model the simulation uses)."""
 
@@ -155,45 +192,12 @@ class LipmBackend:
             return False
         return True
 
-    def _params(self, cfg: LipmConfig):
-        import placo
-
-        p = placo.HumanoidParameters()
-        p.single_support_duration = cfg.single_support_s
-        p.single_support_timesteps = cfg.single_support_timesteps
-        p.double_support_ratio = cfg.double_support_ratio
-        p.startend_double_support_ratio = cfg.startend_double_support_ratio
-        p.planned_timesteps = 1000
-        p.walk_com_height = cfg.com_height_m
-        p.walk_foot_height = cfg.foot_height_m
-        p.walk_trunk_pitch = 0.0
-        p.walk_foot_rise_ratio = 0.2
-        p.foot_length = cfg.foot_length_m
-        p.foot_width = cfg.foot_width_m
-        p.feet_spacing = cfg.feet_spacing_m
-        p.zmp_margin = cfg.zmp_margin_m
-        p.foot_zmp_target_x = 0.0
-        p.foot_zmp_target_y = 0.0
-        return p
-
-    @staticmethod
-    def _row(robot) -> np.ndarray:
-        """The robot's state as a ``(36,)`` row (root xyz, wxyz, BODY_JOINTS)."""
-        tb = robot.get_T_world_fbase()
-        return np.r_[tb[:3, 3], mat_to_quat(tb[:3, :3]), [robot.get_joint(j) for j in names.BODY_JOINTS]]
-
     @staticmethod
     def _seam_com(robot, seam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """MJCF CoM (m, world) and pelvis wxyz at the seam frame; leaves the robot's joints as they were."""
         keep = {j: float(robot.get_joint(j)) for j in names.BODY_JOINTS}
         keep_base = robot.get_T_world_fbase().copy()
-        t = np.eye(4)
-        t[:3, :3] = quat_to_mat(seam[3:7])
-        t[:3, 3] = seam[:3]
-        robot.set_T_world_fbase(t)
-        for j, v in zip(names.BODY_JOINTS, seam[7:]):
-            robot.set_joint(j, float(v))
-        robot.update_kinematics()
+        set_row(robot, seam)
         com = _MjCoM()(seam)
         robot.set_T_world_fbase(keep_base)
         for j, v in keep.items():
@@ -218,7 +222,7 @@ class LipmBackend:
             lo, hi = cfg.com_height_range_m
             z = float(_MjCoM()(seam)[2] - min(seam_feet[:, 2, 3]))
             cfg = replace(cfg, com_height_m=float(np.clip(z - cfg.com_below_seam_m, lo, hi)))
-        params = self._params(cfg)
+        params = humanoid_parameters(cfg)
         wb = self._whole_body(cfg, seam, steps, inter.fps)
         traj = self._pattern(cfg, params, wb.robot, steps, seam_feet)
         rows, stance, zmp = self._follow(cfg, params, wb, traj, seam_feet, inter.fps)
@@ -308,13 +312,8 @@ class LipmBackend:
         """placo's LIPM walk pattern (CoM, ZMP, swing feet) over the footsteps, from the robot's CoM."""
         import placo
 
-        footsteps = placo.Footsteps()
-        for i, (x, y, yaw, side) in enumerate(steps):
-            f = placo.Footstep(cfg.foot_width_m, cfg.foot_length_m)
-            f.side = placo.HumanoidRobot_Side.left if side == 0 else placo.HumanoidRobot_Side.right
-            # the last two are the seam soles exactly (full 6D frames, possibly tilted or off the floor)
-            f.frame = seam_feet[int(side)] if (cfg.tilted_final_feet and i >= len(steps) - 2) else _frame(x, y, yaw)
-            footsteps.append(f)
+        # the last two are the seam soles exactly with tilted_final_feet (6D frames, possibly off the floor)
+        footsteps = placo_footsteps(steps, cfg, seam_feet if cfg.tilted_final_feet else None)
         supports = placo.FootstepsPlanner.make_supports(footsteps, 0.0, True, params.has_double_support(), True)
         walk = placo.WalkPatternGenerator(robot, params)
         return walk.plan(supports, robot.com_world(), 0.0)
@@ -361,11 +360,11 @@ class LipmBackend:
             # offset, re-measured at the current configuration before every solver iteration
             com_target = np.asarray(tasks.com_task.target_world).copy()
             for _ in range(cfg.ik_iterations):
-                com_offset = np.asarray(robot.com_world()) - mj(self._row(robot))
+                com_offset = np.asarray(robot.com_world()) - mj(robot_row(robot))
                 tasks.com_task.target_world = com_target + com_offset
                 wb.solver.solve(True)
                 robot.update_kinematics()
-            rows[k] = self._row(robot)
+            rows[k] = robot_row(robot)
             if traj.support_is_both(t):
                 stance[k] = True
             else:
@@ -379,13 +378,9 @@ class LipmBackend:
         """The prefix blended into the seam (pose and velocity), joints clipped to the MJCF range; and how
         many joint values the clip changed."""
         prefix = blend_to_seam(rows, seam, seam_next, fps, cfg.blend_frames, cfg.blend_vel_frames)
-        lim = mjcf_joint_limits()
         # the blend may push a joint that sits near its range at the seam past it: clip to the MJCF range
         # (the seam frame itself is never changed; the clipped frames are counted in info)
-        lo, hi = (np.array([v[k] for v in lim.values()]) for k in (0, 1))
-        clipped = np.clip(prefix[:, 7:], lo, hi)
-        n_clipped = int((clipped != prefix[:, 7:]).sum())
-        prefix[:, 7:] = clipped
+        n_clipped = clip_to_joint_limits(prefix)
         return prefix, n_clipped
 
 

@@ -36,8 +36,10 @@ import numpy as np
 from models import assets
 from models.kinematics import robot_model
 from models.robot import names
+from spatial.transforms import mat_to_quat, quat_to_mat
 
-__all__ = ["SOLE_OFFSET", "URDF_RELATIVE", "placo_urdf", "make_robot", "mjcf_joint_limits", "placo_session"]
+__all__ = ["SOLE_OFFSET", "URDF_RELATIVE", "placo_urdf", "make_robot", "mjcf_joint_limits", "placo_session",
+           "set_row", "robot_row", "clip_to_joint_limits"]
 
 log = logging.getLogger(__name__)
 
@@ -88,6 +90,16 @@ def mjcf_joint_limits() -> dict[str, tuple[float, float]]:
     return {j: (float(m.jnt_range[m.joint(j).id, 0]), float(m.jnt_range[m.joint(j).id, 1])) for j in names.BODY_JOINTS}
 
 
+def clip_to_joint_limits(rows: np.ndarray) -> int:
+    """Clip the joint columns of ``rows (T, 36)`` to the MJCF range in place; returns how many values changed."""
+    lim = mjcf_joint_limits()
+    lo, hi = (np.array([v[k] for v in lim.values()]) for k in (0, 1))
+    clipped = np.clip(rows[:, 7:], lo, hi)
+    n = int((clipped != rows[:, 7:]).sum())
+    rows[:, 7:] = clipped
+    return n
+
+
 def make_robot():
     """A fresh ``placo.HumanoidRobot`` with MJCF joint limits (not shared: it holds state)."""
     import placo
@@ -105,6 +117,23 @@ def make_robot():
     for j, (lo, hi) in mjcf_joint_limits().items():
         robot.set_joint_limits(j, lo, hi)
     return robot
+
+
+def set_row(robot, row: np.ndarray) -> None:
+    """Put the placo robot at a ``(36,)`` row (root xyz (m), root wxyz, ``BODY_JOINTS`` (rad)), kinematics updated."""
+    t = np.eye(4)
+    t[:3, :3] = quat_to_mat(row[3:7])
+    t[:3, 3] = row[:3]
+    robot.set_T_world_fbase(t)
+    for j, v in zip(names.BODY_JOINTS, row[7:]):
+        robot.set_joint(j, float(v))
+    robot.update_kinematics()
+
+
+def robot_row(robot) -> np.ndarray:
+    """The placo robot's state as a ``(36,)`` row (root xyz, root wxyz, ``BODY_JOINTS``)."""
+    tb = robot.get_T_world_fbase()
+    return np.r_[tb[:3, 3], mat_to_quat(tb[:3, :3]), [robot.get_joint(j) for j in names.BODY_JOINTS]]
 
 
 _PLACO_LOCK = threading.Lock()

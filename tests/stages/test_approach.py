@@ -97,3 +97,44 @@ def test_a_prefix_failing_every_try_is_rejected(store, source, monkeypatch, capl
 def test_unavailable_backend_fails_clearly(store, source):
     with pytest.raises(StageError, match="unknown approach backend 'nope'"):
         run_azimuth(store, source, params=approach.Params(backend="nope"), key="c" * 64)
+
+
+def test_carry_walk_remakes_the_carry_and_marks_its_rows(store):
+    from fixtures.walkup import carrying_interaction
+
+    inter, _, _ = carrying_interaction()
+    art, m = run_azimuth(store, fake_source(inter), k=0, k_total=1, params=approach.Params(carry="walk"),
+                         key="c" * 64)
+    a = art.attrs
+    p, ci = a["seam_index"], a["carry_info"]
+    start, end = ci["rows"]
+    phase = np.asarray(art["phase"])
+    assert a["carry"] == "walk" and m["carry_walk"] is True
+    np.testing.assert_array_equal(np.flatnonzero(phase == 2), np.arange(p + start, p + end))
+    assert phase[:p].max() == 0 and set(phase[p:].tolist()) == {1, 2}
+    assert m["carry_zmp_inside_frac"] == pytest.approx(ci["zmp_inside_frac"]) and m["carry_duration_s"] > 1.0
+    # the captured frames before and after the walk are kept exactly
+    q, src = art["qpos"], inter.qpos[a["seam_source_index"]:]
+    np.testing.assert_allclose(q[p:p + start], src[:start])
+    np.testing.assert_allclose(q[p + end:], src[ci["captured_frames"][1]:])
+    # by default the interaction stays as captured
+    art2, m2 = run_azimuth(store, fake_source(inter), k=0, k_total=1, key="d" * 64)
+    assert art2.attrs["carry"] == "captured" and m2["carry_walk"] is False
+    assert np.all(np.asarray(art2["phase"])[art2.attrs["seam_index"]:] == 1)
+
+
+def test_a_carry_walk_that_cannot_be_made_keeps_the_captured_carry(store, monkeypatch, caplog):
+    from fixtures.walkup import carrying_interaction
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("the pattern generator found no solution\ndetails")
+
+    monkeypatch.setattr(approach, "remake_carry", fail)
+    inter, _, _ = carrying_interaction()
+    art, m = run_azimuth(store, fake_source(inter), k=0, k_total=1, params=approach.Params(carry="walk"),
+                         key="e" * 64)
+    assert art.attrs["carry"] == "captured" and m["carry_walk"] is False
+    assert art.attrs["carry_info"]["reason"] == "walk generation failed: RuntimeError"
+    assert np.all(np.asarray(art["phase"])[art.attrs["seam_index"]:] == 1)
+    assert any("carry walk could not be made" in r.getMessage() and "no solution" in r.getMessage()
+               and "\n" not in r.getMessage() for r in caplog.records)

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from fixtures.walkup import standing_interaction
-from models.robot import names
-from spatial.transforms import quat_from_yaw, quat_to_mat
+from spatial.transforms import quat_from_yaw
 from walk import (
     GATE_KEYS,
     ApproachRequest,
@@ -27,7 +26,7 @@ from walk.blend import blend_to_seam
 from walk.footsteps import place_footsteps
 from walk.measure import sole_poses
 from walk.path import PathConfig, plan_path
-from walk.placo_robot import make_robot
+from walk.placo_robot import make_robot, set_row
 from walk.seam import stance_frame
 
 
@@ -38,13 +37,7 @@ def test_placo_soles_match_the_mjcf():
     q[:3] = [0.3, -0.2, 0.8]
     q[3:7] = quat_from_yaw(0.4)
     q[7:] = rng.uniform(-0.3, 0.3, 29)
-    t = np.eye(4)
-    t[:3, :3] = quat_to_mat(q[3:7])
-    t[:3, 3] = q[:3]
-    robot.set_T_world_fbase(t)
-    for j, v in zip(names.BODY_JOINTS, q[7:]):
-        robot.set_joint(j, float(v))
-    robot.update_kinematics()
+    set_row(robot, q)
     pos, _ = sole_poses(q[None])
     np.testing.assert_allclose(robot.get_T_world_left()[:3, 3], pos[0, 0], atol=1e-6)
     np.testing.assert_allclose(robot.get_T_world_right()[:3, 3], pos[0, 1], atol=1e-6)

@@ -1,0 +1,458 @@
+"""The carry re-made as the G1's own walk: the stretch of an interaction where the object is held and the
+feet step, replaced by placo's LIPM walk with the upper body and the object riding on it.
+
+A person carries a box with brisk, short-support steps whose ZMP (the linear-inverted-pendulum estimate
+from the centre of mass) rarely lies over the stance feet; the G1 cannot balance them at any pace
+(docs/stages.md, ``feasible``). This module keeps what the capture says about the carry (where it starts
+and ends, the route, the heading along it, the arms' and the object's pose) and re-makes how the feet get
+there, with the walk-up's generator (``walk.lipm``).
+
+Method, on the interaction (frame 0 = seam; world z up, metres, seconds, quaternions wxyz):
+
+1. ``find_carry``: the object counts as carried on frames where it is more than ``held_m`` from both its
+   first and its last pose; a frame interval steps when a sole moves faster than ``step_speed_m_s``
+   horizontally or rises ``step_height_m`` above the clip's lowest sole. The carry runs from the last
+   frame with both feet planted before the first step taken while carried to the first frame with both
+   feet planted after the last one (the frames next to the steps: as much of the captured lift and place
+   as the feet allow stays). Stretches that move the stance centre less than ``min_shift_m`` and
+   turn less than ``min_turn_rad`` are left as captured.
+2. Footsteps: the stance centre follows the captured pelvis path (offset so it starts and ends at the
+   planted stance centres), the heading the captured pelvis yaw; stance centres are spaced so that no
+   step advances more than ``step_forward_m`` forward, ``step_lateral_m`` sideways or ``step_turn_rad``
+   in yaw (an ellipsoid budget in the stance frame); each foot's offset in the stance frame
+   morphs over ``morph_steps`` steps from the planted stance's to the walk's feet spacing, and back into
+   the end stance's. The first two footsteps are the planted feet at the start, the last two those at
+   the end (floor-projected).
+3. ``placo.WalkPatternGenerator`` plans the CoM/ZMP of the robot *and the object* (the object's mass
+   rides at its pose relative to the torso) at ``com_below_m`` under the two ends' mean CoM height (bent
+   knees), the CoM target sinking to it from the start frame's height during the first double support
+   and rising to the end frame's during the last, the trunk turning from the ends' pelvis yaw and tilt
+   to the walk's (upright, the feet's mean heading) the same way; whole-body IK (hard feet, CoM, trunk,
+   upper-body joints from the start pose's to the end pose's) follows it on
+   the clip's frames. The object follows the torso at a relative pose interpolated the same way, the
+   fingers are interpolated.
+4. ``blend.blend_to_seam`` bends the walk's end into the end frame (pose and velocity) and, run
+   backwards in time, its start into the start frame, so both seams are exact; joints are clipped to
+   the MJCF range.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from models import objects
+from models.kinematics import RobotKinematics, full_qpos, robot_model
+from models.robot import names
+from schemas.approach import CARRY_PHASE
+from spatial.transforms import (
+    mat_to_quat,
+    quat_conj,
+    quat_from_yaw,
+    quat_mul,
+    quat_normalize,
+    quat_rotate,
+    quat_slerp,
+    quat_to_mat,
+    quat_yaw,
+)
+
+from .backend import Interaction
+from .blend import blend_to_seam
+from .gates import GateConfig, cart_table_zmp, zmp_inside_support
+from .lipm import LipmConfig, humanoid_parameters, placo_footsteps
+from .measure import com_and_soles
+from .placo_robot import clip_to_joint_limits, make_robot, placo_session, robot_row, set_row
+from .seam import stance_frame
+
+__all__ = ["CarryConfig", "CarrySpan", "RemadeCarry", "find_carry", "remake_carry", "CARRY_PHASE"]
+
+log = logging.getLogger(__name__)
+
+_TORSO = "torso_link"
+_UPRIGHT = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class CarryConfig:
+    """Detection thresholds (m, m/s, rad), the step budget, and the walk (``walk.lipm.LipmConfig``)."""
+
+    held_m: float = 0.05
+    step_speed_m_s: float = 0.3  # as the seam's contact speed
+    step_height_m: float = 0.03
+    min_shift_m: float = 0.15
+    min_turn_rad: float = 0.3
+    step_forward_m: float = 0.15  # the walk-up's step_m
+    step_lateral_m: float = 0.05
+    step_turn_rad: float = 0.25
+    morph_steps: int = 2  # steps over which the feet go from the planted stance to the walk's spacing and back
+    com_below_m: float = 0.06  # walk this far below the mean of the two planted CoM heights (knees bent)
+    com_height_range_m: tuple[float, float] = (0.52, 0.66)
+    posture_weight: float = 10.0  # upper body held to its carry pose (the walk-up's arms swing at 1)
+    blend_frames: int = 24  # 0.8 s at 30 fps: the seams lie in a lift and a put-down, and braking them faster
+    blend_vel_frames: int = 16  # tips the cart-table ZMP 0.25 m off the CoM (0.13 m with these)
+    knee_rad: float = 0.9  # the knees' soft target (rad) during the walk, weight ``knee_weight``
+    knee_weight: float = 1.0
+    min_start_knee_rad: float = 0.6  # the IK starts from the start frame with the knees bent at least this
+    settle_iterations: int = 40  # IK iterations without velocity limits onto the first walk targets
+    walk: LipmConfig = LipmConfig()
+
+
+@dataclass(frozen=True)
+class CarrySpan:
+    """Interaction frames ``start`` and ``end`` (both feet planted at each) bounding the captured carry."""
+
+    start: int
+    end: int
+
+
+@dataclass
+class RemadeCarry:
+    """The interaction with its carry re-made.
+
+    Attributes:
+        qpos, finger_qpos, object_pose: ``(T', 36)``, ``(T', 24)``, ``(T', 7)`` the whole interaction.
+        rows: ``(start, end)``: rows ``start .. end - 1`` of it are the generated walk.
+        captured: the captured frames the walk replaces (``captured.start`` and ``captured.end`` are kept:
+            rows ``start - 1`` and ``end``).
+        footsteps: ``(F, 4)`` x, y, yaw, side (0 left, 1 right).
+        stance: ``(end - start, 2)`` planned stance flags of the generated rows.
+        info: figures (durations, speeds, ZMP inside the support of captured vs re-made, IK residuals).
+    """
+
+    qpos: np.ndarray
+    finger_qpos: np.ndarray
+    object_pose: np.ndarray
+    rows: tuple[int, int]
+    captured: CarrySpan
+    footsteps: np.ndarray
+    stance: np.ndarray
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _stepping(qpos: np.ndarray, fps: float, cfg: CarryConfig) -> np.ndarray:
+    """``(T - 1,)`` whether a sole steps over each frame interval (module docstring)."""
+    _, soles, _ = com_and_soles(qpos)
+    speed = np.linalg.norm(np.diff(soles[..., :2], axis=0), axis=-1) * fps
+    high = soles[..., 2] > soles[..., 2].min() + cfg.step_height_m
+    return np.any((speed > cfg.step_speed_m_s) | high[:-1] | high[1:], axis=1)
+
+
+def find_carry(qpos: np.ndarray, object_pose: np.ndarray, fps: float,
+               cfg: CarryConfig = CarryConfig()) -> CarrySpan | None:
+    """The captured carry of an interaction ``qpos (T, 36)``, ``object_pose (T, 7)`` at ``fps``, or ``None``
+    where the object is never carried while the feet step, no planted frame bounds the steps, or the
+    stretch barely moves (module docstring)."""
+    q = np.asarray(qpos, dtype=np.float64)
+    p = np.asarray(object_pose, dtype=np.float64)[:, :3]
+    if len(q) < 4:
+        return None
+    held = (np.linalg.norm(p - p[0], axis=1) > cfg.held_m) & (np.linalg.norm(p - p[-1], axis=1) > cfg.held_m)
+    step = _stepping(q, fps, cfg)
+    carried = np.flatnonzero(step & held[:-1] & held[1:])
+    if carried.size == 0:
+        return None
+    # frame k is planted when the intervals on both sides of it are still
+    still = ~step
+    planted = np.r_[False, still[:-1] & still[1:], False]
+    before = np.flatnonzero(planted[1:carried[0] + 1]) + 1
+    after = np.flatnonzero(planted[carried[-1] + 1:len(q) - 1]) + carried[-1] + 1
+    if before.size == 0 or after.size == 0:
+        return None
+    span = CarrySpan(int(before[-1]), int(after[0]))
+    ca, ha, _ = stance_frame(q[span.start])
+    cb, hb, _ = stance_frame(q[span.end])
+    turn = abs(float(np.angle(np.exp(1j * (hb - ha)))))
+    if np.linalg.norm(cb - ca) < cfg.min_shift_m and turn < cfg.min_turn_rad:
+        return None
+    return span
+
+
+class _CarriedCoM:
+    """Centre of mass (m, world) of the robot (MJCF, fingers open) and the object at a pose relative to the
+    torso link; and the torso link's world pose."""
+
+    def __init__(self, object_name: str) -> None:
+        self.m = robot_model()
+        self.d = mujoco.MjData(self.m)
+        self.torso = self.m.body(_TORSO).id
+        self.m_robot = float(self.m.body_subtreemass[1])
+        obj = objects.get(object_name)
+        self.m_obj = float(obj.mass)
+        self.c_obj = np.asarray(obj.inertia.com, dtype=np.float64)
+
+    def torso_pose(self, row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self.d.qpos[:] = self.m.qpos0
+        self.d.qpos[: names.NQ_ROBOT] = full_qpos(row[None])[0]
+        mujoco.mj_kinematics(self.m, self.d)
+        mujoco.mj_comPos(self.m, self.d)
+        return self.d.xpos[self.torso].copy(), self.d.xquat[self.torso].copy()
+
+    def __call__(self, row: np.ndarray, rel_pos: np.ndarray, rel_quat: np.ndarray) -> np.ndarray:
+        tp, tq = self.torso_pose(row)
+        pose = np.r_[tp + quat_rotate(tq, rel_pos), quat_mul(tq, rel_quat)]
+        return self.with_object_at(self.d.subtree_com[1], pose)
+
+    def with_object_at(self, robot_com: np.ndarray, object_pose: np.ndarray) -> np.ndarray:
+        """The CoM of the robot (its CoM ``(..., 3)``) and the object at ``object_pose (..., 7)`` (world)."""
+        obj_com = object_pose[..., :3] + quat_rotate(object_pose[..., 3:7], self.c_obj)
+        return (self.m_robot * robot_com + self.m_obj * obj_com) / (self.m_robot + self.m_obj)
+
+
+def _relative(torso: tuple[np.ndarray, np.ndarray], pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The object pose ``(7,)`` in the torso frame ``(pos, wxyz)``."""
+    tp, tq = torso
+    inv = quat_conj(tq)
+    return quat_rotate(inv, pose[:3] - tp), quat_normalize(quat_mul(inv, pose[3:7]))
+
+
+def _tilt(q_wxyz: np.ndarray) -> np.ndarray:
+    """The pelvis orientation with its yaw taken out (wxyz)."""
+    return quat_normalize(quat_mul(quat_conj(quat_from_yaw(quat_yaw(q_wxyz))), q_wxyz))
+
+
+def _route(q: np.ndarray, span: CarrySpan, cfg: CarryConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Stance centres ``(n + 1, 2)`` and headings ``(n + 1,)`` from the start stance to the end stance along
+    the captured pelvis path (module docstring, step 2)."""
+    seg = q[span.start:span.end + 1]
+    ca, ha, _ = stance_frame(q[span.start])
+    cb, hb, _ = stance_frame(q[span.end])
+    s = np.linspace(0.0, 1.0, len(seg))[:, None]
+    centres = seg[:, :2] + (1 - s) * (ca - seg[0, :2]) + s * (cb - seg[-1, :2])
+    yaw = np.unwrap(quat_yaw(seg[:, 3:7]))
+    yaw = yaw + (1 - s[:, 0]) * np.angle(np.exp(1j * (ha - yaw[0]))) + s[:, 0] * np.angle(np.exp(1j * (hb - yaw[-1])))
+    # per captured frame interval, the effort in steps: the stance-frame displacement and turn on the ellipsoid
+    d = np.diff(centres, axis=0)
+    c, sn = np.cos(yaw[:-1]), np.sin(yaw[:-1])
+    fwd, lat = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
+    effort = np.sqrt((fwd / cfg.step_forward_m) ** 2 + (lat / cfg.step_lateral_m) ** 2
+                     + (np.diff(yaw) / cfg.step_turn_rad) ** 2)
+    e = np.r_[0.0, np.cumsum(effort)]
+    n = max(2, int(np.ceil(e[-1])))
+    at = np.linspace(0.0, e[-1], n + 1)
+    return np.c_[np.interp(at, e, centres[:, 0]), np.interp(at, e, centres[:, 1])], np.interp(at, e, yaw)
+
+
+def _footsteps(q: np.ndarray, span: CarrySpan, cfg: CarryConfig) -> np.ndarray:
+    """``(F, 4)`` footsteps x, y, yaw, side: the start feet, the steps along the route, the end feet."""
+    centres, yaw = _route(q, span, cfg)
+    _, ha, feet_a = stance_frame(q[span.start])
+    _, hb, feet_b = stance_frame(q[span.end])
+
+    def local(feet: np.ndarray, centre: np.ndarray, heading: float) -> np.ndarray:
+        c, s = np.cos(heading), np.sin(heading)
+        d = feet[:, :2] - centre
+        return np.c_[d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c,
+                     np.angle(np.exp(1j * (feet[:, 2] - heading)))]
+
+    la, lb = local(feet_a, centres[0], ha), local(feet_b, centres[-1], hb)
+    half = cfg.walk.feet_spacing_m / 2
+    nominal = np.array([[0.0, half, 0.0], [0.0, -half, 0.0]])
+    # the foot on the side the body first moves to steps first (its step opens the stance, not closes it);
+    # placo moves the foot of footstep 0 first
+    first_lat = (centres[1] - centres[0]) @ np.array([-np.sin(ha), np.cos(ha)])
+    swing = 0 if first_lat >= 0 else 1
+    rows = [[*feet_a[swing], swing], [*feet_a[1 - swing], 1 - swing]]
+    side = swing
+    n = len(centres) - 1
+    for i in range(1, n):
+        # each foot's offset in the stance frame: the planted stance's near the ends, the walk's spacing between
+        ws = max(0.0, 1.0 - i / cfg.morph_steps)
+        we = max(0.0, 1.0 - (n - i) / cfg.morph_steps)
+        if ws + we > 1.0:
+            ws, we = ws / (ws + we), we / (ws + we)
+        off = ws * la[side] + we * lb[side] + (1.0 - ws - we) * nominal[side]
+        c, s = np.cos(yaw[i]), np.sin(yaw[i])
+        rows.append([centres[i, 0] + c * off[0] - s * off[1], centres[i, 1] + s * off[0] + c * off[1],
+                     yaw[i] + off[2], side])
+        side = 1 - side
+    rows.append([*feet_b[side], side])
+    rows.append([*feet_b[1 - side], 1 - side])
+    return np.asarray(rows, dtype=np.float64)
+
+
+def _smooth(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
+def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str, fps: float,
+          cfg: CarryConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
+    """Whole-body rows ``(N + 1, 36)`` of the walk from the start frame's stance to the end frame's, the
+    planned stance flags ``(N + 1, 2)``, the footsteps, and IK figures."""
+    import placo
+
+    wcfg = cfg.walk
+    n_ss = max(4, int(round(wcfg.single_support_s * fps)))
+    wcfg = replace(wcfg, single_support_timesteps=n_ss, single_support_s=n_ss / fps)
+    qa, qb = q[span.start], q[span.end]
+    com = _CarriedCoM(object_name)
+    rel_a = _relative(com.torso_pose(qa), obj_pose[span.start])
+    rel_b = _relative(com.torso_pose(qb), obj_pose[span.end])
+    floor = float(com_and_soles(np.stack([qa, qb]))[1][..., 2].min())
+    heights = [float(com(x, *r)[2]) - floor for x, r in ((qa, rel_a), (qb, rel_b))]
+    lo, hi = cfg.com_height_range_m
+    wcfg = replace(wcfg, com_height_m=float(np.clip(np.mean(heights) - cfg.com_below_m, lo, hi)))
+    steps = _footsteps(q, span, cfg)
+    params = humanoid_parameters(wcfg)
+
+    robot = make_robot()
+    set_row(robot, qa)
+    for side in names.SIDES:  # start the IK with bent knees: a straight knee is a singular local minimum
+        knee = float(robot.get_joint(f"{side}_knee_joint"))
+        bend = max(0.0, cfg.min_start_knee_rad - knee)
+        robot.set_joint(f"{side}_knee_joint", knee + bend)
+        for j in ("hip_pitch", "ankle_pitch"):  # keeping the sole's pitch
+            robot.set_joint(f"{side}_{j}_joint", float(robot.get_joint(f"{side}_{j}_joint")) - bend / 2)
+    robot.update_kinematics()
+    solver = placo.KinematicsSolver(robot)
+    dt = 1.0 / fps
+    solver.dt = dt / wcfg.ik_iterations
+    tasks = placo.WalkTasks()
+    tasks.initialize_tasks(solver, robot)
+    tasks.com_task.configure("com", "soft", wcfg.com_weight)
+    tasks.left_foot_task.configure("left_foot", "hard", 1.0, 1.0)
+    tasks.right_foot_task.configure("right_foot", "hard", 1.0, 1.0)
+    posture = solver.add_joints_task()
+    posture.configure("posture", "soft", cfg.posture_weight)
+    knees = solver.add_joints_task()  # a weak pull keeps the IK off the straight-knee local minimum
+    knees.set_joints({f"{side}_knee_joint": cfg.knee_rad for side in names.SIDES})
+    knees.configure("knees", "soft", cfg.knee_weight)
+    upper = [j for j in names.BODY_JOINTS if j not in names.LEG_JOINTS]
+    cols = [7 + names.BODY_JOINTS.index(j) for j in upper]
+    tilt_a, tilt_b = _tilt(qa[3:7]), _tilt(qb[3:7])
+
+    supports = placo.FootstepsPlanner.make_supports(placo_footsteps(steps, wcfg), 0.0, True,
+                                                    params.has_double_support(), True)
+    start_com = com(qa, *rel_a)
+    start_com[2] = floor + wcfg.com_height_m  # the plan's height; `solve` ramps the targets from and to the ends'
+    traj = placo.WalkPatternGenerator(robot, params).plan(supports, start_com, 0.0)
+    t_end = float(traj.t_end)
+    n = int(np.ceil(t_end * fps))
+    times = np.clip(t_end - (n - np.arange(n + 1)) * dt, 0.0, t_end)
+    rows = np.empty((n + 1, 36))
+    stance = np.zeros((n + 1, 2), dtype=bool)
+    com_err = np.zeros(n + 1)
+    posture_err = np.zeros(n + 1)
+
+    ds = params.startend_double_support_duration()
+
+    def ends(t: float) -> tuple[float, float]:
+        """How far the start and the end double supports are from letting the ends' pose go (1 at the ends)."""
+        return 1.0 - float(_smooth(np.array(t / ds))), 1.0 - float(_smooth(np.array((t_end - t) / ds)))
+
+    def walk_yaw(t: float) -> float:
+        return float(quat_yaw(mat_to_quat(np.asarray(traj.get_R_world_trunk(t)))))
+
+    # the trunk turns from the start frame's pelvis yaw to the walk's during the first double support and
+    # back into the end frame's during the last (the walk's trunk yaw is its feet's mean heading)
+    dyaw = [float(np.angle(np.exp(1j * (quat_yaw(x[3:7]) - walk_yaw(t))))) for x, t in ((qa, 0.0), (qb, t_end))]
+
+    def targets(t: float) -> tuple[float, np.ndarray, np.ndarray]:
+        u = float(_smooth(np.array(t / t_end)))
+        tasks.update_tasks_from_trajectory(traj, t)
+        r_walk = mat_to_quat(np.asarray(traj.get_R_world_trunk(t)))
+        e_start, e_end = ends(t)
+        turn = quat_from_yaw(e_start * dyaw[0] + e_end * dyaw[1])
+        # upright while walking (as the walk-up); the ends' pelvis tilt (a person bends over a lift) fades
+        # out during the first double support and back in during the last
+        tilt = quat_mul(quat_slerp(_UPRIGHT, tilt_a, e_start), quat_slerp(_UPRIGHT, tilt_b, e_end))
+        tasks.trunk_orientation_task.R_world_frame = quat_to_mat(quat_mul(turn, quat_mul(r_walk, tilt)))
+        up = (1 - u) * qa[cols] + u * qb[cols]
+        posture.set_joints(dict(zip(upper, (float(v) for v in up))))
+        rel = ((1 - u) * rel_a[0] + u * rel_b[0], quat_slerp(rel_a[1], rel_b[1], u))
+        return u, up, rel
+
+    def solve(rel, iterations: int) -> np.ndarray:
+        target = np.asarray(traj.get_p_world_CoM(t_now)).copy()
+        # the CoM sinks from the start frame's height to the walk's over the first double support and rises
+        # to the end frame's over the last one (a height change in double support costs no balance)
+        e_start, e_end = ends(t_now)
+        target[2] += e_start * (heights[0] - wcfg.com_height_m) + e_end * (heights[1] - wcfg.com_height_m)
+        for _ in range(iterations):
+            # steer placo's URDF CoM by its offset from the robot-and-object CoM at the current configuration
+            offset = np.asarray(robot.com_world()) - com(robot_row(robot), *rel)
+            tasks.com_task.target_world = target + offset
+            solver.solve(True)
+            robot.update_kinematics()
+        return target
+
+    t_now = 0.0
+    _, _, rel0 = targets(0.0)
+    solver.enable_velocity_limits(False)
+    solve(rel0, cfg.settle_iterations)
+    solver.enable_velocity_limits(True)
+    for k, t in enumerate(times):
+        t_now = float(t)
+        _, up, rel = targets(t_now)
+        target = solve(rel, wcfg.ik_iterations)
+        rows[k] = robot_row(robot)
+        com_err[k] = float(np.linalg.norm(com(rows[k], *rel) - target))
+        posture_err[k] = float(np.abs(rows[k, cols] - up).max())
+        if traj.support_is_both(t_now):
+            stance[k] = True
+        else:
+            stance[k, 0 if traj.support_side(t_now) == placo.HumanoidRobot_Side.left else 1] = True
+    figures = {"com_height_m": wcfg.com_height_m, "ik_com_err_max_cm": float(100 * com_err.max()),
+               "ik_upper_err_max_deg": float(np.degrees(posture_err.max()))}
+    return rows, stance, steps, figures
+
+
+def _zmp_inside_frac(q: np.ndarray, obj_pose: np.ndarray, object_name: str, fps: float,
+                     stance: np.ndarray | None, floor: float) -> float:
+    """Fraction of frames of ``q (T, 36)`` whose robot-and-object cart-table ZMP lies over the supporting
+    soles: planned ``stance (T, 2)`` where given, else soles within 1 cm of ``floor`` (m)."""
+    robot_com, soles, yaw = com_and_soles(q)
+    c = _CarriedCoM(object_name).with_object_at(robot_com, np.asarray(obj_pose, dtype=np.float64))
+    supporting = soles[..., 2] < floor + 0.01 if stance is None else np.asarray(stance, dtype=bool)
+    return float(zmp_inside_support(cart_table_zmp(c, soles, fps), soles, yaw, supporting, GateConfig()).mean())
+
+
+def remake_carry(inter: Interaction, cfg: CarryConfig = CarryConfig(), seed: int = 0) -> RemadeCarry | None:
+    """The interaction with its carry re-made (module docstring), or ``None`` where it has no carry walk
+    (``find_carry``). Raises ``RuntimeError`` where placo's pattern generator or solver gives up."""
+    t0 = time.perf_counter()
+    q = np.asarray(inter.qpos, dtype=np.float64)
+    fq = np.asarray(inter.finger_qpos, dtype=np.float64)
+    op = np.asarray(inter.object_pose, dtype=np.float64)
+    fps = float(inter.fps)
+    span = find_carry(q, op, fps, cfg)
+    if span is None or span.start < 1 or span.end > len(q) - 2:
+        return None
+    with placo_session(seed):
+        rows, stance, steps, figures = _walk(q, op, span, inter.object_name, fps, cfg)
+    a, b = span.start, span.end
+    walk = blend_to_seam(rows, q[b], q[b + 1], fps, cfg.blend_frames, cfg.blend_vel_frames)  # rows 0 .. N-1
+    walk = blend_to_seam(walk[::-1], q[a], q[a - 1], fps, cfg.blend_frames, cfg.blend_vel_frames)[::-1]  # 1 .. N-1
+    n_clipped = clip_to_joint_limits(walk)
+    m = len(walk)
+    u = _smooth(np.arange(1, m + 1) / (m + 1))[:, None]
+    fingers = (1 - u) * fq[a] + u * fq[b]
+    fk = RobotKinematics(links=(_TORSO,), sites=())(full_qpos(walk))
+    tp, tq = fk.link_pos[:, 0], fk.link_quat[:, 0]
+    com = _CarriedCoM(inter.object_name)
+    rel_a, rel_b = _relative(com.torso_pose(q[a]), op[a]), _relative(com.torso_pose(q[b]), op[b])
+    rel_p = (1 - u) * rel_a[0] + u * rel_b[0]
+    rel_q = quat_slerp(np.broadcast_to(rel_a[1], (m, 4)), np.broadcast_to(rel_b[1], (m, 4)), u[:, 0])
+    obj = np.c_[tp + quat_rotate(tq, rel_p), quat_normalize(quat_mul(tq, rel_q))]
+    new_q = np.vstack([q[:a + 1], walk, q[b:]])
+    new_fq = np.vstack([fq[:a + 1], fingers, fq[b:]])
+    new_op = np.vstack([op[:a + 1], obj, op[b:]])
+    floor = float(com_and_soles(q[[a, b]])[1][..., 2].min())
+    zmp_captured = _zmp_inside_frac(q[a:b + 1], op[a:b + 1], inter.object_name, fps, None, floor)
+    zmp_walk = _zmp_inside_frac(new_q[a:a + m + 2], new_op[a:a + m + 2], inter.object_name, fps,
+                                np.vstack([[True, True], stance[1:m + 1], [True, True]]), floor)
+    path = np.linalg.norm(np.diff(q[a:b + 1, :2], axis=0), axis=1).sum()
+    info = {
+        "captured_start_s": a / fps, "captured_end_s": b / fps, "captured_duration_s": (b - a) / fps,
+        "duration_s": (m + 1) / fps, "path_length_m": float(path), "mean_speed_m_s": float(path * fps / (m + 1)),
+        "captured_speed_m_s": float(path * fps / (b - a)), "n_footsteps": int(len(steps)),
+        "zmp_inside_frac_captured": zmp_captured, "zmp_inside_frac": zmp_walk, "blend_clipped_values": n_clipped,
+        "generation_s": time.perf_counter() - t0, **figures,
+    }
+    return RemadeCarry(new_q, new_fq, new_op, (a + 1, a + 1 + m), span, steps, stance[1:m + 1], info)
