@@ -21,7 +21,7 @@ from feasible.rollouts import SensorView
 from models.robot import names
 from spatial.transforms import quat_conj, quat_rotate
 
-__all__ = ["CostContext", "CostTerm", "default_cost", "evaluate", "failure", "hand_touching"]
+__all__ = ["CostContext", "CostTerm", "default_cost", "evaluate", "failure", "grip", "hand_touching"]
 
 F64 = NDArray[np.float64]
 
@@ -126,6 +126,22 @@ def hand_touching(ctx: CostContext) -> NDArray[np.bool_]:
     return found.reshape(found.shape[:-1] + (2, n_links // 2)).any(axis=-1)
 
 
+def _hand_forces(ctx: CostContext) -> F64:
+    """(B, n, 2): magnitude (N) of each hand's net force on the object (its links' contact sensors summed)."""
+    n_links = len(names.HAND_CONTACT_LINKS)
+    s = ctx.view.sensordata[..., ctx.contact_adr:ctx.contact_adr + 4 * n_links]
+    f = s.reshape(s.shape[:-1] + (2, n_links // 2, 4))[..., 1:].sum(axis=-2)
+    return np.linalg.norm(f, axis=-1)
+
+
+def grip(ctx: CostContext, force_n: float = 30.0) -> F64:
+    """Squeeze shortfall of the hands expected on the object: ``sum_h (1 - min(1, |F_h| / force_n))^2``
+    over the expected hands, ``F_h`` the hand's net force on the object (N); 0 where both press with at
+    least ``force_n``."""
+    short = 1.0 - np.minimum(1.0, _hand_forces(ctx) / force_n)
+    return np.sum(ctx.hand_expected * short**2, axis=-1)
+
+
 def missing_contact(ctx: CostContext) -> F64:
     """Hands expected on the object but touching nothing (count, 0-2)."""
     return np.sum(ctx.hand_expected & ~hand_touching(ctx), axis=-1).astype(np.float64)
@@ -169,6 +185,7 @@ def default_cost() -> dict[str, CostTerm]:
         "object_orientation": CostTerm(object_orientation, 2.0),
         "hand_object": CostTerm(hand_object, 200.0),
         "missing_contact": CostTerm(missing_contact, 0.05),
+        "grip": CostTerm(grip, 2.0),  # both hands on the box more often (docs/stages.md, `feasible`)
         "failure": CostTerm(failure, 1e3),
     }
 

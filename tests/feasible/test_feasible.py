@@ -8,7 +8,7 @@ import pytest
 
 from annotate.standing import standing_reference
 from env.references import ReferenceBank
-from feasible.cost import CostContext, failure, hand_object, root_position
+from feasible.cost import CostContext, failure, grip, hand_object, root_position
 from feasible.feedforward import FEET, FeedforwardConfig, feedforward_targets, stance_feet
 from feasible.planner import Planner, PlannerConfig, initial_state
 from feasible.rollouts import Rollouts, SensorView, planning_model
@@ -167,6 +167,28 @@ def test_hand_object_term_is_the_wrist_error_in_the_object_frame():
     want = 0.5 * np.sum((mine - (ref_links[0, WRISTS[1]] - ref_obj[0])) ** 2)
     np.testing.assert_allclose(hand_object(ctx)[1], [want], atol=1e-12)
     assert np.all(hand_object(CostContext(**{**ctx.__dict__, "hand_weight": None})) == 0.0)
+
+
+def test_grip_term_is_the_squeeze_shortfall_of_the_expected_hands():
+    """One step, three rollouts; per hand link the sensor block is [found, fx, fy, fz] (N, world)."""
+    nl = len(names.HAND_CONTACT_LINKS) // 2
+    q = np.zeros((3, 1, 67))
+    q[..., 3] = 1.0
+    view = _view(q, len(names.TRACKED_LINKS))
+    blocks = view.sensordata[..., : 8 * nl].reshape(3, 1, 2, nl, 4)
+    blocks[0, 0, 0, 0] = [1, 30.0, 0, 0]  # left palm pushes 30 N: no shortfall; right hand touches nothing
+    blocks[1, 0, 0, 0] = [1, 6.0, 0, 0]  # left: two links, 6 N + 8 N along y, net 10 N
+    blocks[1, 0, 0, 1] = [1, 0, 8.0, 0]
+    blocks[1, 0, 1, 2] = [1, 0, 0, -45.0]  # right: 45 N, more than enough
+    blocks[2, 0, 0, 0] = [1, 15.0, 0, 0]  # left: 15 N, one half short
+    ctx = CostContext(view=view, root_pos=np.zeros((1, 3)), root_quat=np.array([[1.0, 0, 0, 0]]),
+                      link_pos=np.zeros((1, len(names.TRACKED_LINKS), 3)), joint_pos=np.zeros((1, 41)),
+                      com=np.zeros((1, 3)), object_pos=np.zeros((1, 3)), object_quat=np.array([[1.0, 0, 0, 0]]),
+                      hand_expected=np.array([[True, True]]), act_qpos=np.arange(7, 48), object_qpos=60,
+                      contact_adr=0)
+    np.testing.assert_allclose(grip(ctx, force_n=30.0), [[0.0 + 1.0], [(1 - np.hypot(6, 8) / 30) ** 2], [0.25 + 1.0]])
+    only_left = CostContext(**{**ctx.__dict__, "hand_expected": np.array([[True, False]])})
+    np.testing.assert_allclose(grip(only_left, force_n=30.0), [[0.0], [(1 - 10 / 30) ** 2], [0.25]])
 
 
 def test_planner_is_deterministic_and_executes_its_controls(target):
