@@ -17,7 +17,7 @@ import numpy as np
 from schemas.base import array, attr, from_attr
 from schemas.trajectory import BodyTrajectory
 
-__all__ = ["Approach", "CARRY_PHASE"]
+__all__ = ["Approach", "CARRY_PHASE", "PHASES"]
 
 F32, F64 = np.float32, np.float64
 #: ``phase`` of the rows of a carry re-made as the G1's walk (`walk.carry`)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from schemas.approach import PHASES
 from schemas.base import array, attr, from_attr
 from schemas.trajectory import BodyTrajectory
 
@@ -48,8 +49,7 @@ class Reference(BodyTrajectory):
                                       doc="(T, L) labels in {-1, 0, 1}")
     hand_expected_contact: np.ndarray = array(bool, attrs={"hands": ["left", "right"]},
                                               doc="(T, 2) left, right palm label == 1")
-    phase: np.ndarray = array(np.int8, attrs={"values": {"0": "prefix", "1": "interaction",
-                                                         "2": "carry walk (re-made)"}}, optional=True,
+    phase: np.ndarray = array(np.int8, attrs={"values": PHASES}, optional=True,
                               doc="(T,) walk-up prefix, interaction, or a carry re-made as the G1's walk")
 
     fps: float = attr(doc="frame rate (Hz)")

@@ -54,11 +54,7 @@ class ResampleGrid:
     @classmethod
     def between(cls, n: int, src_fps: float, dst_fps: float) -> ResampleGrid:
         """The grid taking ``n`` frames at ``src_fps`` to ``dst_fps`` (``n >= 2``)."""
-        if n < 2:
-            raise ValueError(f"need at least 2 frames to resample, got {n}")
-        if not (src_fps > 0 and dst_fps > 0):
-            raise ValueError(f"frame rates must be positive, got {src_fps} and {dst_fps}")
-        return cls.slowed(n, src_fps, dst_fps, n - 1, 1.0)
+        return cls.warped(n, src_fps, dst_fps, np.ones(max(n - 1, 0)))
 
     @classmethod
     def slowed(cls, n: int, src_fps: float, dst_fps: float, from_frame: int, tempo: float) -> ResampleGrid:

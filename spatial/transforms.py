@@ -29,6 +29,7 @@ __all__ = [
     "quat_slerp",
     "quat_yaw",
     "quat_from_yaw",
+    "wrap_angle",
     "quat_canonical",
     "quat_continuous",
     "quat_error",
@@ -218,6 +219,12 @@ def quat_yaw(q: ArrayLike) -> Array:
     """Heading angle (rad) about world z of the rotated x axis."""
     x = quat_rotate(q, np.array([1.0, 0.0, 0.0]))
     return np.arctan2(x[..., 1], x[..., 0])
+
+
+def wrap_angle(a: ArrayLike) -> Array:
+    """Angles ``a`` (rad) wrapped to ``[-pi, pi]``."""
+    a = _arr(a)
+    return np.arctan2(np.sin(a), np.cos(a))
 
 
 def quat_from_yaw(yaw: ArrayLike) -> Array:

@@ -7,7 +7,8 @@ from the centre of mass) rarely lies over the stance feet; the G1 cannot balance
 and ends, the route, the heading along it, the arms' and the object's pose) and re-makes how the feet get
 there, with the walk-up's generator (``walk.lipm``).
 
-Method, on the interaction (frame 0 = seam; world z up, metres, seconds, quaternions wxyz):
+Method, on the interaction (frame 0 = seam; world z up, metres, seconds, quaternions wxyz; steps 1 and 2
+in ``walk.carry_route``):
 
 1. ``find_carry``: the object counts as carried on frames where it is more than ``held_m`` from both its
    first and its last pose; a frame interval steps when a sole moves faster than ``step_speed_m_s``
@@ -60,15 +61,16 @@ from spatial.transforms import (
     quat_slerp,
     quat_to_mat,
     quat_yaw,
+    wrap_angle,
 )
 
 from .backend import Interaction
 from .blend import blend_to_seam
+from .carry_route import CarryConfig, CarrySpan, carry_footsteps, find_carry
 from .gates import GateConfig, cart_table_zmp, zmp_inside_support
-from .lipm import LipmConfig, humanoid_parameters, placo_footsteps
+from .lipm import humanoid_parameters, placo_footsteps
 from .measure import com_and_soles
 from .placo_robot import clip_to_joint_limits, make_robot, placo_session, robot_row, set_row
-from .seam import stance_frame
 
 __all__ = ["CarryConfig", "CarrySpan", "RemadeCarry", "find_carry", "remake_carry", "CARRY_PHASE"]
 
@@ -76,39 +78,6 @@ log = logging.getLogger(__name__)
 
 _TORSO = "torso_link"
 _UPRIGHT = np.array([1.0, 0.0, 0.0, 0.0])
-
-
-@dataclass(frozen=True)
-class CarryConfig:
-    """Detection thresholds (m, m/s, rad), the step budget, and the walk (``walk.lipm.LipmConfig``)."""
-
-    held_m: float = 0.05
-    step_speed_m_s: float = 0.3  # as the seam's contact speed
-    step_height_m: float = 0.03
-    min_shift_m: float = 0.15
-    min_turn_rad: float = 0.3
-    step_forward_m: float = 0.15  # the walk-up's step_m
-    step_lateral_m: float = 0.05
-    step_turn_rad: float = 0.25
-    morph_steps: int = 2  # steps over which the feet go from the planted stance to the walk's spacing and back
-    com_below_m: float = 0.06  # walk this far below the mean of the two planted CoM heights (knees bent)
-    com_height_range_m: tuple[float, float] = (0.52, 0.66)
-    posture_weight: float = 10.0  # upper body held to its carry pose (the walk-up's arms swing at 1)
-    blend_frames: int = 24  # 0.8 s at 30 fps: the seams lie in a lift and a put-down, and braking them faster
-    blend_vel_frames: int = 16  # tips the cart-table ZMP 0.25 m off the CoM (0.13 m with these)
-    knee_rad: float = 0.9  # the knees' soft target (rad) during the walk, weight ``knee_weight``
-    knee_weight: float = 1.0
-    min_start_knee_rad: float = 0.6  # the IK starts from the start frame with the knees bent at least this
-    settle_iterations: int = 40  # IK iterations without velocity limits onto the first walk targets
-    walk: LipmConfig = LipmConfig()
-
-
-@dataclass(frozen=True)
-class CarrySpan:
-    """Interaction frames ``start`` and ``end`` (both feet planted at each) bounding the captured carry."""
-
-    start: int
-    end: int
 
 
 @dataclass
@@ -133,44 +102,6 @@ class RemadeCarry:
     footsteps: np.ndarray
     stance: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
-
-
-def _stepping(qpos: np.ndarray, fps: float, cfg: CarryConfig) -> np.ndarray:
-    """``(T - 1,)`` whether a sole steps over each frame interval (module docstring)."""
-    _, soles, _ = com_and_soles(qpos)
-    speed = np.linalg.norm(np.diff(soles[..., :2], axis=0), axis=-1) * fps
-    high = soles[..., 2] > soles[..., 2].min() + cfg.step_height_m
-    return np.any((speed > cfg.step_speed_m_s) | high[:-1] | high[1:], axis=1)
-
-
-def find_carry(qpos: np.ndarray, object_pose: np.ndarray, fps: float,
-               cfg: CarryConfig = CarryConfig()) -> CarrySpan | None:
-    """The captured carry of an interaction ``qpos (T, 36)``, ``object_pose (T, 7)`` at ``fps``, or ``None``
-    where the object is never carried while the feet step, no planted frame bounds the steps, or the
-    stretch barely moves (module docstring)."""
-    q = np.asarray(qpos, dtype=np.float64)
-    p = np.asarray(object_pose, dtype=np.float64)[:, :3]
-    if len(q) < 4:
-        return None
-    held = (np.linalg.norm(p - p[0], axis=1) > cfg.held_m) & (np.linalg.norm(p - p[-1], axis=1) > cfg.held_m)
-    step = _stepping(q, fps, cfg)
-    carried = np.flatnonzero(step & held[:-1] & held[1:])
-    if carried.size == 0:
-        return None
-    # frame k is planted when the intervals on both sides of it are still
-    still = ~step
-    planted = np.r_[False, still[:-1] & still[1:], False]
-    before = np.flatnonzero(planted[1:carried[0] + 1]) + 1
-    after = np.flatnonzero(planted[carried[-1] + 1:len(q) - 1]) + carried[-1] + 1
-    if before.size == 0 or after.size == 0:
-        return None
-    span = CarrySpan(int(before[-1]), int(after[0]))
-    ca, ha, _ = stance_frame(q[span.start])
-    cb, hb, _ = stance_frame(q[span.end])
-    turn = abs(float(np.angle(np.exp(1j * (hb - ha)))))
-    if np.linalg.norm(cb - ca) < cfg.min_shift_m and turn < cfg.min_turn_rad:
-        return None
-    return span
 
 
 class _CarriedCoM:
@@ -216,66 +147,6 @@ def _tilt(q_wxyz: np.ndarray) -> np.ndarray:
     return quat_normalize(quat_mul(quat_conj(quat_from_yaw(quat_yaw(q_wxyz))), q_wxyz))
 
 
-def _route(q: np.ndarray, span: CarrySpan, cfg: CarryConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Stance centres ``(n + 1, 2)`` and headings ``(n + 1,)`` from the start stance to the end stance along
-    the captured pelvis path (module docstring, step 2)."""
-    seg = q[span.start:span.end + 1]
-    ca, ha, _ = stance_frame(q[span.start])
-    cb, hb, _ = stance_frame(q[span.end])
-    s = np.linspace(0.0, 1.0, len(seg))[:, None]
-    centres = seg[:, :2] + (1 - s) * (ca - seg[0, :2]) + s * (cb - seg[-1, :2])
-    yaw = np.unwrap(quat_yaw(seg[:, 3:7]))
-    yaw = yaw + (1 - s[:, 0]) * np.angle(np.exp(1j * (ha - yaw[0]))) + s[:, 0] * np.angle(np.exp(1j * (hb - yaw[-1])))
-    # per captured frame interval, the effort in steps: the stance-frame displacement and turn on the ellipsoid
-    d = np.diff(centres, axis=0)
-    c, sn = np.cos(yaw[:-1]), np.sin(yaw[:-1])
-    fwd, lat = d[:, 0] * c + d[:, 1] * sn, -d[:, 0] * sn + d[:, 1] * c
-    effort = np.sqrt((fwd / cfg.step_forward_m) ** 2 + (lat / cfg.step_lateral_m) ** 2
-                     + (np.diff(yaw) / cfg.step_turn_rad) ** 2)
-    e = np.r_[0.0, np.cumsum(effort)]
-    n = max(2, int(np.ceil(e[-1])))
-    at = np.linspace(0.0, e[-1], n + 1)
-    return np.c_[np.interp(at, e, centres[:, 0]), np.interp(at, e, centres[:, 1])], np.interp(at, e, yaw)
-
-
-def _footsteps(q: np.ndarray, span: CarrySpan, cfg: CarryConfig) -> np.ndarray:
-    """``(F, 4)`` footsteps x, y, yaw, side: the start feet, the steps along the route, the end feet."""
-    centres, yaw = _route(q, span, cfg)
-    _, ha, feet_a = stance_frame(q[span.start])
-    _, hb, feet_b = stance_frame(q[span.end])
-
-    def local(feet: np.ndarray, centre: np.ndarray, heading: float) -> np.ndarray:
-        c, s = np.cos(heading), np.sin(heading)
-        d = feet[:, :2] - centre
-        return np.c_[d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c,
-                     np.angle(np.exp(1j * (feet[:, 2] - heading)))]
-
-    la, lb = local(feet_a, centres[0], ha), local(feet_b, centres[-1], hb)
-    half = cfg.walk.feet_spacing_m / 2
-    nominal = np.array([[0.0, half, 0.0], [0.0, -half, 0.0]])
-    # the foot on the side the body first moves to steps first (its step opens the stance, not closes it);
-    # placo moves the foot of footstep 0 first
-    first_lat = (centres[1] - centres[0]) @ np.array([-np.sin(ha), np.cos(ha)])
-    swing = 0 if first_lat >= 0 else 1
-    rows = [[*feet_a[swing], swing], [*feet_a[1 - swing], 1 - swing]]
-    side = swing
-    n = len(centres) - 1
-    for i in range(1, n):
-        # each foot's offset in the stance frame: the planted stance's near the ends, the walk's spacing between
-        ws = max(0.0, 1.0 - i / cfg.morph_steps)
-        we = max(0.0, 1.0 - (n - i) / cfg.morph_steps)
-        if ws + we > 1.0:
-            ws, we = ws / (ws + we), we / (ws + we)
-        off = ws * la[side] + we * lb[side] + (1.0 - ws - we) * nominal[side]
-        c, s = np.cos(yaw[i]), np.sin(yaw[i])
-        rows.append([centres[i, 0] + c * off[0] - s * off[1], centres[i, 1] + s * off[0] + c * off[1],
-                     yaw[i] + off[2], side])
-        side = 1 - side
-    rows.append([*feet_b[side], side])
-    rows.append([*feet_b[1 - side], 1 - side])
-    return np.asarray(rows, dtype=np.float64)
-
-
 def _smooth(u: np.ndarray) -> np.ndarray:
     u = np.clip(u, 0.0, 1.0)
     return u * u * (3 - 2 * u)
@@ -298,7 +169,7 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
     heights = [float(com(x, *r)[2]) - floor for x, r in ((qa, rel_a), (qb, rel_b))]
     lo, hi = cfg.com_height_range_m
     wcfg = replace(wcfg, com_height_m=float(np.clip(np.mean(heights) - cfg.com_below_m, lo, hi)))
-    steps = _footsteps(q, span, cfg)
+    steps = carry_footsteps(q, span, cfg)
     params = humanoid_parameters(wcfg)
 
     robot = make_robot()
@@ -351,7 +222,7 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
 
     # the trunk turns from the start frame's pelvis yaw to the walk's during the first double support and
     # back into the end frame's during the last (the walk's trunk yaw is its feet's mean heading)
-    dyaw = [float(np.angle(np.exp(1j * (quat_yaw(x[3:7]) - walk_yaw(t))))) for x, t in ((qa, 0.0), (qb, t_end))]
+    dyaw = [float(wrap_angle(quat_yaw(x[3:7]) - walk_yaw(t))) for x, t in ((qa, 0.0), (qb, t_end))]
 
     def targets(t: float) -> tuple[float, np.ndarray, np.ndarray]:
         u = float(_smooth(np.array(t / t_end)))
@@ -413,9 +284,10 @@ def _zmp_inside_frac(q: np.ndarray, obj_pose: np.ndarray, object_name: str, fps:
     return float(zmp_inside_support(cart_table_zmp(c, soles, fps), soles, yaw, supporting, GateConfig()).mean())
 
 
-def remake_carry(inter: Interaction, cfg: CarryConfig = CarryConfig(), seed: int = 0) -> RemadeCarry | None:
+def remake_carry(inter: Interaction, cfg: CarryConfig | None = None, seed: int = 0) -> RemadeCarry | None:
     """The interaction with its carry re-made (module docstring), or ``None`` where it has no carry walk
     (``find_carry``). Raises ``RuntimeError`` where placo's pattern generator or solver gives up."""
+    cfg = cfg or CarryConfig()
     t0 = time.perf_counter()
     q = np.asarray(inter.qpos, dtype=np.float64)
     fq = np.asarray(inter.finger_qpos, dtype=np.float64)

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from spatial.transforms import wrap_angle
+
 from .path import Path2D
 
 __all__ = ["place_footsteps", "foot_corners"]
@@ -41,7 +43,7 @@ def place_footsteps(path: Path2D, target_feet: np.ndarray, feet_spacing: float, 
     centre = path.points[-1]
     rot = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
     local = (target_feet[:, :2] - centre) @ rot.T  # (2, 2): forward, left
-    dyaw = np.arctan2(np.sin(target_feet[:, 2] - h), np.cos(target_feet[:, 2] - h))
+    dyaw = wrap_angle(target_feet[:, 2] - h)
     s_rows = np.r_[0.0, 0.0, s[1:n]]
     out = []
     for (c, y, sd), si in zip(rows, s_rows):

@@ -29,7 +29,7 @@ from scipy.spatial import ConvexHull
 from models import objects
 from models.geometry.sdf import object_sdf
 from models.kinematics import RobotKinematics, full_qpos
-from spatial.transforms import quat_conj, quat_mul, quat_rotate, quat_yaw
+from spatial.transforms import quat_conj, quat_mul, quat_rotate, quat_yaw, wrap_angle
 
 from .footsteps import foot_corners
 from .measure import com_and_soles
@@ -100,7 +100,7 @@ def measure_prefix(prefix: np.ndarray, interaction: np.ndarray, stance: np.ndarr
     joint_err = np.degrees(np.abs(pred - seam[7:]).max())
     root_err = 100 * np.linalg.norm(last[:3] + (nxt[:3] - seam[:3]) - seam[:3])
     dyaw = quat_yaw(quat_mul(quat_mul(quat_mul(nxt[3:7], quat_conj(seam[3:7])), last[3:7]), quat_conj(seam[3:7])))
-    head_err = np.degrees(abs(float(np.arctan2(np.sin(dyaw), np.cos(dyaw)))))
+    head_err = np.degrees(abs(float(wrap_angle(dyaw))))
     v_before = (seam - last) / dt
     v_after = (nxt - seam) / dt
     qd_jump = float(np.abs(v_before[7:] - v_after[7:]).max())

@@ -15,6 +15,7 @@ from spatial.transforms import (
     quat_to_mat,
     skew,
     so3_left_jacobian_inv,
+    wrap_angle,
 )
 
 
@@ -114,3 +115,12 @@ def test_so3_left_jacobian_inv_is_the_derivative_of_the_log(rng, scale):
                          - _log(Rotation.from_rotvec(-h * e).as_matrix() @ R)) / (2 * h) for e in np.eye(3)], axis=1)
         np.testing.assert_allclose(J[n], num, atol=1e-6)
     assert so3_left_jacobian_inv(phi[0]).shape == (3, 3)
+
+
+def test_wrap_angle_maps_to_minus_pi_pi_and_keeps_the_direction():
+    a = np.array([0.0, 0.5, np.pi - 1e-9, 3 * np.pi / 2, -3 * np.pi / 2, 7.0, -7.0, 4 * np.pi + 0.25])
+    w = wrap_angle(a)
+    np.testing.assert_allclose(w, [0.0, 0.5, np.pi - 1e-9, -np.pi / 2, np.pi / 2, 7.0 - 2 * np.pi,
+                                   -7.0 + 2 * np.pi, 0.25], atol=1e-12)
+    assert np.all(np.abs(w) <= np.pi)
+    np.testing.assert_allclose(np.exp(1j * w), np.exp(1j * a), atol=1e-12)  # the same direction
