@@ -118,20 +118,22 @@ def hand_object(ctx: CostContext) -> F64:
     return np.sum(ctx.hand_weight * np.sum((mine - ref) ** 2, axis=-1), axis=-1)
 
 
-def hand_touching(ctx: CostContext) -> NDArray[np.bool_]:
-    """(B, n, 2): whether any link of each hand touches the object (hand contact sensors)."""
+def _hand_sensors(ctx: CostContext) -> F64:
+    """(B, n, 2, L, 4): per hand (left, right) and hand link, its contact sensor block [found, fx, fy, fz]
+    (fx..fz the link's force on the object, N, world)."""
     n_links = len(names.HAND_CONTACT_LINKS)
     s = ctx.view.sensordata[..., ctx.contact_adr:ctx.contact_adr + 4 * n_links]
-    found = s.reshape(s.shape[:-1] + (n_links, 4))[..., 0] > 0
-    return found.reshape(found.shape[:-1] + (2, n_links // 2)).any(axis=-1)
+    return s.reshape(s.shape[:-1] + (2, n_links // 2, 4))
+
+
+def hand_touching(ctx: CostContext) -> NDArray[np.bool_]:
+    """(B, n, 2): whether any link of each hand touches the object (hand contact sensors)."""
+    return (_hand_sensors(ctx)[..., 0] > 0).any(axis=-1)
 
 
 def _hand_forces(ctx: CostContext) -> F64:
     """(B, n, 2): magnitude (N) of each hand's net force on the object (its links' contact sensors summed)."""
-    n_links = len(names.HAND_CONTACT_LINKS)
-    s = ctx.view.sensordata[..., ctx.contact_adr:ctx.contact_adr + 4 * n_links]
-    f = s.reshape(s.shape[:-1] + (2, n_links // 2, 4))[..., 1:].sum(axis=-2)
-    return np.linalg.norm(f, axis=-1)
+    return np.linalg.norm(_hand_sensors(ctx)[..., 1:].sum(axis=-2), axis=-1)
 
 
 def grip(ctx: CostContext, force_n: float = 30.0) -> F64:
