@@ -21,7 +21,7 @@ from feasible.rollouts import SensorView
 from models.robot import names
 from spatial.transforms import quat_conj, quat_rotate
 
-__all__ = ["CostContext", "CostTerm", "default_cost", "evaluate", "failure", "grip", "hand_touching"]
+__all__ = ["CostContext", "CostTerm", "default_cost", "evaluate", "failure", "grip", "hand_touching", "planted_feet"]
 
 F64 = NDArray[np.float64]
 
@@ -43,6 +43,7 @@ class CostContext:
     object_qpos: int
     contact_adr: int  # start of the hand contact sensor blocks in sensordata
     hand_weight: F64 | None = None  # (n, 2) 1 where a hand is expected on the object, ramping to 0 around it
+    stance: NDArray[np.bool_] | None = None  # (n, 2) the feet (left, right) the reference stands on
     lost_steps: int = 0  # consecutive executed control steps with every expected hand off the object
     n_body: int = len(names.BODY_JOINTS)
 
@@ -86,6 +87,17 @@ def body_joints(ctx: CostContext) -> F64:
 def centre_of_mass(ctx: CostContext) -> F64:
     """Squared horizontal centre-of-mass error (m^2): balance."""
     return np.sum((ctx.view.com[..., :2] - ctx.com[:, :2]) ** 2, axis=-1)
+
+
+def planted_feet(ctx: CostContext) -> F64:
+    """Squared position error (m^2) of the feet the reference stands on (``ctx.stance``), summed over
+    them: a stance foot that lifts, rolls onto its toes or edge (its ankle frame rises) or slides; 0
+    without stance flags. The tracked-link terms average a foot with every other link and hardly see it."""
+    if ctx.stance is None:
+        return np.zeros(ctx.view.qpos.shape[:-1])
+    a = list(ANKLES)
+    e = np.sum((ctx.view.link_pos[..., a, :] - ctx.link_pos[:, a, :]) ** 2, axis=-1)
+    return np.sum(ctx.stance * e, axis=-1)
 
 
 def object_position(ctx: CostContext) -> F64:
@@ -183,6 +195,7 @@ def default_cost() -> dict[str, CostTerm]:
         "body_positions": CostTerm(body_positions, 10.0),
         "body_joints": CostTerm(body_joints, 0.5),
         "centre_of_mass": CostTerm(centre_of_mass, 30.0),
+        "planted_feet": CostTerm(planted_feet, 100.0),  # stance feet flat (docs/stages.md, `feasible`)
         "object_position": CostTerm(object_position, 20.0),
         "object_orientation": CostTerm(object_orientation, 2.0),
         "hand_object": CostTerm(hand_object, 200.0),

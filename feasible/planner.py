@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from feasible.cost import CostContext, CostTerm, default_cost, evaluate, failure, hand_touching
 from feasible.execution import Execution, f32, initial_state
-from feasible.feedforward import FeedforwardConfig, feedforward_targets
+from feasible.feedforward import FeedforwardConfig, feedforward_targets, stance_feet
 from feasible.rollouts import PlanningModel, Rollouts, SensorView, planning_model
 from feasible.squeeze import SqueezeConfig, contact_ramp, squeeze_offsets
 from feasible.target import PlanTarget
@@ -159,6 +159,7 @@ class Planner:
         self.cfg = cfg or PlannerConfig()
         self.terms = self.cfg.cost_terms()
         self._hand_weights: tuple[PlanTarget, F64] | None = None
+        self._stance_flags: tuple[PlanTarget, NDArray[np.bool_]] | None = None
 
     # ---- pieces --------------------------------------------------------------------
     def base_targets(self, pm: PlanningModel, target: PlanTarget) -> F64:
@@ -208,11 +209,17 @@ class Planner:
             self._hand_weights = (target, w)
         return self._hand_weights[1]
 
+    def _stance(self, target: PlanTarget) -> NDArray[np.bool_]:
+        """``(T, 2)`` the feet the reference stands on (`feasible.feedforward.stance_feet`), once per target."""
+        if self._stance_flags is None or self._stance_flags[0] is not target:
+            self._stance_flags = (target, stance_feet(target, self.cfg.feedforward))
+        return self._stance_flags[1]
+
     def _context(self, view: SensorView, target: PlanTarget, com: F64, t: int, n: int, pm: PlanningModel,
                  lost_steps: int) -> CostContext:
         """The cost context of rollouts starting after frame ``t`` (their steps are frames ``t+1 ..``)."""
         rows = np.minimum(t + 1 + np.arange(n), target.frames - 1)
-        return CostContext(hand_weight=self._hand_weight(target)[rows],
+        return CostContext(hand_weight=self._hand_weight(target)[rows], stance=self._stance(target)[rows],
                            view=view, root_pos=target.root_pos[rows], root_quat=target.root_quat[rows],
                            link_pos=target.link_pos[rows], joint_pos=target.joint_pos[rows], com=com[rows],
                            object_pos=target.object_pos[rows], object_quat=target.object_quat[rows],

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from annotate.standing import standing_reference
+from env.context import ANKLES
 from env.references import ReferenceBank
-from feasible.cost import CostContext, failure, grip, hand_object, root_position
+from feasible.cost import CostContext, failure, grip, hand_object, planted_feet, root_position
 from feasible.feedforward import FEET, FeedforwardConfig, feedforward_targets, stance_feet
 from feasible.planner import Planner, PlannerConfig, initial_state
 from feasible.rollouts import Rollouts, SensorView, planning_model
@@ -189,6 +190,28 @@ def test_grip_term_is_the_squeeze_shortfall_of_the_expected_hands():
     np.testing.assert_allclose(grip(ctx, force_n=30.0), [[0.0 + 1.0], [(1 - np.hypot(6, 8) / 30) ** 2], [0.25 + 1.0]])
     only_left = CostContext(**{**ctx.__dict__, "hand_expected": np.array([[True, False]])})
     np.testing.assert_allclose(grip(only_left, force_n=30.0), [[0.0], [(1 - 10 / 30) ** 2], [0.25]])
+
+
+def test_planted_feet_term_is_the_error_of_the_stance_feet_only():
+    """Two rollouts, two steps: the left foot is the stance foot at step 0, both at step 1."""
+    n_links = len(names.TRACKED_LINKS)
+    q = np.zeros((2, 2, 67))
+    q[..., 3] = 1.0
+    view = _view(q, n_links)
+    ref_links = np.zeros((2, n_links, 3))
+    ref_links[:, ANKLES[0]] = [0.1, 0.1, 0.035]
+    ref_links[:, ANKLES[1]] = [0.1, -0.1, 0.035]
+    view.link_pos[:] = ref_links
+    view.link_pos[0, :, ANKLES[0], 2] += 0.04  # rollout 0: the left heel rises 4 cm
+    view.link_pos[1, :, ANKLES[1], :2] += [0.03, 0.0]  # rollout 1: the right foot slides 3 cm
+    view.link_pos[:, :, 0] += 1.0  # the pelvis is off in both: not this term's business
+    ctx = CostContext(view=view, root_pos=np.zeros((2, 3)), root_quat=np.tile([1.0, 0, 0, 0], (2, 1)),
+                      link_pos=ref_links, joint_pos=np.zeros((2, 41)), com=np.zeros((2, 3)),
+                      object_pos=np.zeros((2, 3)), object_quat=np.tile([1.0, 0, 0, 0], (2, 1)),
+                      hand_expected=np.zeros((2, 2), bool), act_qpos=np.arange(7, 48), object_qpos=60,
+                      contact_adr=0, stance=np.array([[True, False], [True, True]]))
+    np.testing.assert_allclose(planted_feet(ctx), [[0.04**2, 0.04**2], [0.0, 0.03**2]], atol=1e-12)
+    assert np.all(planted_feet(CostContext(**{**ctx.__dict__, "stance": None})) == 0.0)
 
 
 def test_planner_is_deterministic_and_executes_its_controls(target):
