@@ -22,10 +22,11 @@ import logging
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from env.references import ReferenceBank, ReferenceError
 from feasible.artifact import to_plan
+from feasible.cost import default_cost
 from feasible.judge import judge
 from feasible.planner import NoiseConfig, Planner, PlannerConfig, RecoveryConfig
 from feasible.rollouts import planning_model
@@ -67,6 +68,17 @@ class Params(StageParams):
     threads: int = Field(2, gt=0, description="rollout threads per unit")
     seed: int = 0
     time_budget_s: float | None = Field(None, gt=0, description="planning time per reference (None: no limit)")
+    cost_weights: dict[str, float] = Field({}, description="cost term -> weight, overriding "
+                                           "feasible.cost.default_cost's (0 removes the term)")
+
+    @field_validator("cost_weights")
+    @classmethod
+    def _known_terms(cls, v: dict[str, float]) -> dict[str, float]:
+        known = default_cost()
+        unknown = sorted(set(v) - set(known))
+        if unknown:
+            raise ValueError(f"unknown cost terms {unknown} (known: {sorted(known)})")
+        return v
 
 
 def planner_config(p: Params) -> PlannerConfig:
@@ -76,7 +88,8 @@ def planner_config(p: Params) -> PlannerConfig:
         residual_weight=p.residual_weight,
         noise=NoiseConfig(p.noise_legs, p.noise_waist, p.noise_arms),
         recovery=RecoveryConfig(backtrack_knots=p.backtrack_knots, max_retries=p.max_retries),
-        squeeze=SqueezeConfig(depth=p.squeeze_depth_m, finger_close=p.finger_close))
+        squeeze=SqueezeConfig(depth=p.squeeze_depth_m, finger_close=p.finger_close),
+        cost_weights=dict(p.cost_weights))
 
 
 def units(params: Params, upstream: Mapping[str, Sequence[UnitPlan]]) -> list[UnitPlan]:

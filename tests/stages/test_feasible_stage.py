@@ -69,3 +69,13 @@ def test_the_stage_defaults_are_the_planner_library_defaults():
     assert (cfg.samples, cfg.iterations, cfg.knot_steps, cfg.horizon_knots, cfg.temperature, cfg.elite_frac,
             cfg.anneal, cfg.residual_weight) == (ref.samples, ref.iterations, ref.knot_steps, ref.horizon_knots,
                                                  ref.temperature, ref.elite_frac, ref.anneal, ref.residual_weight)
+
+
+def test_cost_weights_reach_the_planner_and_unknown_terms_are_refused():
+    from feasible.planner import Planner
+
+    terms = Planner(feasible.planner_config(feasible.Params(cost_weights={"planted_feet": 0.0, "grip": 5.0}))).terms
+    assert terms["planted_feet"].weight == 0.0 and terms["grip"].weight == 5.0
+    assert Planner(feasible.planner_config(feasible.Params())).terms["planted_feet"].weight == 100.0
+    with pytest.raises(ValueError, match="unknown cost terms \\['feet'\\]"):
+        feasible.Params(cost_weights={"feet": 1.0})
