@@ -113,9 +113,10 @@ class PlannerConfig:
 
     def cost_terms(self) -> dict[str, CostTerm]:
         terms = default_cost()
+        unknown = sorted(set(self.cost_weights) - set(terms))
+        if unknown:
+            raise ValueError(f"unknown cost terms {unknown} (known: {sorted(terms)})")
         for k, w in self.cost_weights.items():
-            if k not in terms:
-                raise ValueError(f"unknown cost term {k!r} (known: {sorted(terms)})")
             terms[k] = CostTerm(terms[k].func, float(w), terms[k].params)
         return terms
 
@@ -158,8 +159,7 @@ class Planner:
     def __init__(self, cfg: PlannerConfig | None = None) -> None:
         self.cfg = cfg or PlannerConfig()
         self.terms = self.cfg.cost_terms()
-        self._hand_weights: tuple[PlanTarget, F64] | None = None
-        self._stance_flags: tuple[PlanTarget, NDArray[np.bool_]] | None = None
+        self._target_cache: tuple[PlanTarget, dict[str, NDArray]] | None = None
 
     # ---- pieces --------------------------------------------------------------------
     def base_targets(self, pm: PlanningModel, target: PlanTarget) -> F64:
@@ -200,26 +200,23 @@ class Planner:
         lo, hi = self._lo, self._hi
         return f32(np.clip(u, lo, hi))
 
-    def _hand_weight(self, target: PlanTarget) -> F64:
-        """``(T, 2)`` weights of the hand-object cost: 1 on the frames where the reference expects each hand
-        on the object, falling linearly to 0 within ``hand_ramp_s`` of them (computed once per target)."""
-        if self._hand_weights is None or self._hand_weights[0] is not target:
+    def _per_target(self, target: PlanTarget) -> dict[str, NDArray]:
+        """What the cost reads per frame of ``target`` besides the reference itself, computed once per target:
+        ``hand_weight`` ``(T, 2)``, the hand-object weights (1 on the frames where the reference expects
+        each hand on the object, falling linearly to 0 within ``hand_ramp_s`` of them), and ``stance``
+        ``(T, 2)``, the feet it stands on (`feasible.feedforward.stance_feet`)."""
+        if self._target_cache is None or self._target_cache[0] is not target:
             frames = int(round(self.cfg.hand_ramp_s * target.fps))
             w = np.stack([contact_ramp(target.hand_expected[:, k], frames) for k in range(2)], axis=1)
-            self._hand_weights = (target, w)
-        return self._hand_weights[1]
-
-    def _stance(self, target: PlanTarget) -> NDArray[np.bool_]:
-        """``(T, 2)`` the feet the reference stands on (`feasible.feedforward.stance_feet`), once per target."""
-        if self._stance_flags is None or self._stance_flags[0] is not target:
-            self._stance_flags = (target, stance_feet(target, self.cfg.feedforward))
-        return self._stance_flags[1]
+            self._target_cache = (target, {"hand_weight": w, "stance": stance_feet(target, self.cfg.feedforward)})
+        return self._target_cache[1]
 
     def _context(self, view: SensorView, target: PlanTarget, com: F64, t: int, n: int, pm: PlanningModel,
                  lost_steps: int) -> CostContext:
         """The cost context of rollouts starting after frame ``t`` (their steps are frames ``t+1 ..``)."""
         rows = np.minimum(t + 1 + np.arange(n), target.frames - 1)
-        return CostContext(hand_weight=self._hand_weight(target)[rows], stance=self._stance(target)[rows],
+        per = self._per_target(target)
+        return CostContext(hand_weight=per["hand_weight"][rows], stance=per["stance"][rows],
                            view=view, root_pos=target.root_pos[rows], root_quat=target.root_quat[rows],
                            link_pos=target.link_pos[rows], joint_pos=target.joint_pos[rows], com=com[rows],
                            object_pos=target.object_pos[rows], object_quat=target.object_quat[rows],

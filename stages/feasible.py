@@ -26,7 +26,6 @@ from pydantic import Field, field_validator
 
 from env.references import ReferenceBank, ReferenceError
 from feasible.artifact import to_plan
-from feasible.cost import default_cost
 from feasible.judge import judge
 from feasible.planner import NoiseConfig, Planner, PlannerConfig, RecoveryConfig
 from feasible.rollouts import planning_model
@@ -74,10 +73,7 @@ class Params(StageParams):
     @field_validator("cost_weights")
     @classmethod
     def _known_terms(cls, v: dict[str, float]) -> dict[str, float]:
-        known = default_cost()
-        unknown = sorted(set(v) - set(known))
-        if unknown:
-            raise ValueError(f"unknown cost terms {unknown} (known: {sorted(known)})")
+        PlannerConfig(cost_weights=v).cost_terms()  # refuses unknown terms
         return v
 
 
