@@ -111,6 +111,9 @@ class Params(StageParams):
     carry: Literal["captured", "walk"] = Field(
         "captured", description="captured: the interaction as captured; walk: its carry (object held, feet "
         "stepping) re-made as the G1's own LIPM walk with the upper body and the object riding on it")
+    carry_posture: Literal["upright", "held"] = Field(
+        "upright", description="carry: walk only. upright: the torso upright and the object carried before the "
+        "chest by the lift's grasp; held: the upper body and the object as the lift ends (e.g. bent over)")
 
 
 def units(params: Params, upstream: Mapping[str, Sequence[UnitPlan]]) -> list[UnitPlan]:
@@ -149,12 +152,13 @@ def _interaction(art, unit: str, window_s: float) -> tuple[Interaction, int]:
     return Interaction(q[i:], fq[i:], op[i:], fps, obj), i
 
 
-def _remade_carry(inter: Interaction, unit: str, seed: int) -> tuple[Interaction, np.ndarray, dict[str, Any]]:
+def _remade_carry(inter: Interaction, unit: str, seed: int,
+                  cfg: CarryConfig) -> tuple[Interaction, np.ndarray, dict[str, Any]]:
     """The interaction with its carry re-made (`walk.carry`), its phase labels (1 captured, 2 re-made) and the
     re-make's figures; the captured interaction where it has no carry walk or the walk generator gives up."""
     phase = np.ones(len(inter.qpos), np.int8)
     try:
-        remade = remake_carry(inter, CarryConfig(), seed)
+        remade = remake_carry(inter, cfg, seed)
     except (RuntimeError, ValueError) as e:
         log.warning("%s: the carry walk could not be made, the captured carry stays (%s: %s)", unit,
                     type(e).__name__, str(e).splitlines()[0][:120] if str(e) else "")
@@ -184,7 +188,8 @@ def run(inputs: Inputs, params: Params, out: ArtifactWriter) -> Metrics:
     inter_phase = np.ones(len(inter.qpos), np.int8)
     carry_info: dict[str, Any] = {"carry": "captured"}
     if params.carry == "walk":
-        inter, inter_phase, carry_info = _remade_carry(inter, unit.name, _seed(unit.clip, params.seed))
+        inter, inter_phase, carry_info = _remade_carry(inter, unit.name, _seed(unit.clip, params.seed),
+                                                       CarryConfig(posture=params.carry_posture))
     k = int(unit.key_extra["azimuth_index"])
     k_total = int(unit.key_extra["azimuths"])
     split = split_of(unit.clip, params.test_clips)

@@ -77,6 +77,7 @@ __all__ = ["CarryConfig", "CarrySpan", "RemadeCarry", "find_carry", "remake_carr
 log = logging.getLogger(__name__)
 
 _TORSO = "torso_link"
+_WRIST = "wrist_yaw_link"
 _UPRIGHT = np.array([1.0, 0.0, 0.0, 0.0])
 
 
@@ -142,6 +143,34 @@ def _relative(torso: tuple[np.ndarray, np.ndarray], pose: np.ndarray) -> tuple[n
     return quat_rotate(inv, pose[:3] - tp), quat_normalize(quat_mul(inv, pose[3:7]))
 
 
+#: turns the frame's x axis onto z: ``ObjectModel.lowest_z`` of an orientation composed with it is the
+#: object's smallest x (its nearest point to the chest) at that orientation
+_X_TO_Z = np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0])
+
+
+def _upright_relative(torso: tuple[np.ndarray, np.ndarray], pose: np.ndarray, object_name: str,
+                      cfg: CarryConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The object pose ``(pos, wxyz)`` in the frame of an upright torso, for ``posture = "upright"``.
+
+    The object keeps its world orientation of ``pose`` (the start frame's) relative to the torso's heading
+    and its sideways offset from it; it is ``carry_height_m`` above the torso link frame, and its nearest
+    point ``chest_gap_m`` in front of the chest (``chest_front_m`` along the torso's x)."""
+    tp, tq = torso
+    heading = quat_from_yaw(quat_yaw(tq))
+    inv = quat_conj(heading)
+    rel_q = quat_normalize(quat_mul(inv, pose[3:7]))
+    nearest = objects.get(object_name).lowest_z(quat_mul(_X_TO_Z, rel_q))
+    side = float(quat_rotate(inv, pose[:3] - tp)[1])
+    return np.array([cfg.chest_front_m + cfg.chest_gap_m - nearest, side, cfg.carry_height_m]), rel_q
+
+
+def _pose_mat(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3] = quat_to_mat(quat)
+    t[:3, 3] = pos
+    return t
+
+
 def _tilt(q_wxyz: np.ndarray) -> np.ndarray:
     """The pelvis orientation with its yaw taken out (wxyz)."""
     return quat_normalize(quat_mul(quat_conj(quat_from_yaw(quat_yaw(q_wxyz))), q_wxyz))
@@ -153,9 +182,11 @@ def _smooth(u: np.ndarray) -> np.ndarray:
 
 
 def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str, fps: float,
-          cfg: CarryConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
+          cfg: CarryConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, dict[str, float]]:
     """Whole-body rows ``(N + 1, 36)`` of the walk from the start frame's stance to the end frame's, the
-    planned stance flags ``(N + 1, 2)``, the footsteps, and IK figures."""
+    planned stance flags ``(N + 1, 2)``, the footsteps, the object pose in the torso frame per row
+    ``(N + 1, 7)`` (``posture = "upright"``; ``None`` for ``held``, where it is interpolated between the
+    ends) and IK figures."""
     import placo
 
     wcfg = cfg.walk
@@ -167,13 +198,19 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
     rel_b = _relative(com.torso_pose(qb), obj_pose[span.end])
     floor = float(com_and_soles(np.stack([qa, qb]))[1][..., 2].min())
     heights = [float(com(x, *r)[2]) - floor for x, r in ((qa, rel_a), (qb, rel_b))]
-    lo, hi = cfg.com_height_range_m
-    wcfg = replace(wcfg, com_height_m=float(np.clip(np.mean(heights) - cfg.com_below_m, lo, hi)))
+    if cfg.posture == "held":  # bent over as the ends are: below their CoM height
+        lo, hi = cfg.com_height_range_m
+        wcfg = replace(wcfg, com_height_m=float(np.clip(np.mean(heights) - cfg.com_below_m, lo, hi)))
     steps = carry_footsteps(q, span, cfg)
     params = humanoid_parameters(wcfg)
 
     robot = make_robot()
     set_row(robot, qa)
+    upright = cfg.posture == "upright"
+    if upright:  # the grasp: each wrist in the object frame, as the start frame holds it
+        box_a = np.linalg.inv(_pose_mat(obj_pose[span.start, :3], obj_pose[span.start, 3:7]))
+        grasp = {side: box_a @ robot.get_T_world_frame(f"{side}_{_WRIST}") for side in names.SIDES}
+        rel_c = _upright_relative(com.torso_pose(qa), obj_pose[span.start], object_name, cfg)
     for side in names.SIDES:  # start the IK with bent knees: a straight knee is a singular local minimum
         knee = float(robot.get_joint(f"{side}_knee_joint"))
         bend = max(0.0, cfg.min_start_knee_rad - knee)
@@ -189,13 +226,23 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
     tasks.com_task.configure("com", "soft", wcfg.com_weight)
     tasks.left_foot_task.configure("left_foot", "hard", 1.0, 1.0)
     tasks.right_foot_task.configure("right_foot", "hard", 1.0, 1.0)
+    if upright:
+        tasks.trunk_orientation_task.configure("trunk", "soft", cfg.trunk_weight)
     posture = solver.add_joints_task()
     posture.configure("posture", "soft", cfg.posture_weight)
+    if upright:  # the hands hold the object where the carry puts it; the arms' posture only regularises
+        arms = solver.add_joints_task()
+        arms.configure("arms", "soft", 1.0)
+        hands = {side: solver.add_relative_frame_task(_TORSO, f"{side}_{_WRIST}", grasp[side])
+                 for side in names.SIDES}
+        for side, task in hands.items():
+            task.configure(f"{side}_hand", "soft", cfg.hand_weight, cfg.hand_weight)
     knees = solver.add_joints_task()  # a weak pull keeps the IK off the straight-knee local minimum
     knees.set_joints({f"{side}_knee_joint": cfg.knee_rad for side in names.SIDES})
     knees.configure("knees", "soft", cfg.knee_weight)
     upper = [j for j in names.BODY_JOINTS if j not in names.LEG_JOINTS]
     cols = [7 + names.BODY_JOINTS.index(j) for j in upper]
+    n_waist = len(names.WAIST_JOINTS)  # the upper body's first joints (``BODY_JOINTS`` order)
     tilt_a, tilt_b = _tilt(qa[3:7]), _tilt(qb[3:7])
 
     supports = placo.FootstepsPlanner.make_supports(placo_footsteps(steps, wcfg), 0.0, True,
@@ -207,9 +254,11 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
     n = int(np.ceil(t_end * fps))
     times = np.clip(t_end - (n - np.arange(n + 1)) * dt, 0.0, t_end)
     rows = np.empty((n + 1, 36))
+    rels = np.empty((n + 1, 7))
     stance = np.zeros((n + 1, 2), dtype=bool)
     com_err = np.zeros(n + 1)
     posture_err = np.zeros(n + 1)
+    hand_err = np.zeros(n + 1)
 
     ds = params.startend_double_support_duration()
 
@@ -235,9 +284,24 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
         tilt = quat_mul(quat_slerp(_UPRIGHT, tilt_a, e_start), quat_slerp(_UPRIGHT, tilt_b, e_end))
         tasks.trunk_orientation_task.R_world_frame = quat_to_mat(quat_mul(turn, quat_mul(r_walk, tilt)))
         up = (1 - u) * qa[cols] + u * qb[cols]
-        posture.set_joints(dict(zip(upper, (float(v) for v in up))))
-        rel = ((1 - u) * rel_a[0] + u * rel_b[0], quat_slerp(rel_a[1], rel_b[1], u))
+        if not upright:
+            posture.set_joints(dict(zip(upper, (float(v) for v in up))))
+            return u, up, ((1 - u) * rel_a[0] + u * rel_b[0], quat_slerp(rel_a[1], rel_b[1], u))
+        # the waist straightens and the object moves to the carry pose in the first double support, and
+        # back into the end frame's in the last
+        walking = max(0.0, 1.0 - e_start - e_end)
+        up[:n_waist] = e_start * qa[cols[:n_waist]] + e_end * qb[cols[:n_waist]]
+        posture.set_joints(dict(zip(upper[:n_waist], (float(v) for v in up[:n_waist]))))
+        arms.set_joints(dict(zip(upper[n_waist:], (float(v) for v in up[n_waist:]))))
+        rel = (e_start * rel_a[0] + e_end * rel_b[0] + walking * rel_c[0],
+               quat_slerp(quat_slerp(rel_c[1], rel_a[1], e_start), rel_b[1], e_end))
         return u, up, rel
+
+    def hold(rel) -> None:
+        """The hands' targets in the torso frame: the grasp on the object at ``rel``."""
+        box = _pose_mat(*rel)
+        for side, task in hands.items():
+            task.T_a_b = box @ grasp[side]
 
     def solve(rel, iterations: int) -> np.ndarray:
         target = np.asarray(traj.get_p_world_CoM(t_now)).copy()
@@ -246,6 +310,8 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
         e_start, e_end = ends(t_now)
         target[2] += e_start * (heights[0] - wcfg.com_height_m) + e_end * (heights[1] - wcfg.com_height_m)
         for _ in range(iterations):
+            if upright:
+                hold(rel)
             # steer placo's URDF CoM by its offset from the robot-and-object CoM at the current configuration
             offset = np.asarray(robot.com_world()) - com(robot_row(robot), *rel)
             tasks.com_task.target_world = target + offset
@@ -263,15 +329,24 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
         _, up, rel = targets(t_now)
         target = solve(rel, wcfg.ik_iterations)
         rows[k] = robot_row(robot)
+        rels[k] = np.r_[rel[0], rel[1]]
         com_err[k] = float(np.linalg.norm(com(rows[k], *rel) - target))
-        posture_err[k] = float(np.abs(rows[k, cols] - up).max())
+        if upright:
+            hold(rel)
+            posture_err[k] = float(np.abs(rows[k, cols[:n_waist]] - up[:n_waist]).max())
+            torso = robot.get_T_world_frame(_TORSO)
+            hand_err[k] = max(float(np.linalg.norm(robot.get_T_world_frame(f"{side}_{_WRIST}")[:3, 3]
+                                                   - (torso @ task.T_a_b)[:3, 3])) for side, task in hands.items())
+        else:
+            posture_err[k] = float(np.abs(rows[k, cols] - up).max())
         if traj.support_is_both(t_now):
             stance[k] = True
         else:
             stance[k, 0 if traj.support_side(t_now) == placo.HumanoidRobot_Side.left else 1] = True
     figures = {"com_height_m": wcfg.com_height_m, "ik_com_err_max_cm": float(100 * com_err.max()),
-               "ik_upper_err_max_deg": float(np.degrees(posture_err.max()))}
-    return rows, stance, steps, figures
+               "ik_upper_err_max_deg": float(np.degrees(posture_err.max())),
+               "ik_hand_err_max_cm": float(100 * hand_err.max())}
+    return rows, stance, steps, (rels if upright else None), figures
 
 
 def _zmp_inside_frac(q: np.ndarray, obj_pose: np.ndarray, object_name: str, fps: float,
@@ -297,7 +372,13 @@ def remake_carry(inter: Interaction, cfg: CarryConfig | None = None, seed: int =
     if span is None or span.start < 1 or span.end > len(q) - 2:
         return None
     with placo_session(seed):
-        rows, stance, steps, figures = _walk(q, op, span, inter.object_name, fps, cfg)
+        rows, stance, steps, rels, figures = _walk(q, op, span, inter.object_name, fps, cfg)
+        if cfg.posture == "upright" and figures["ik_hand_err_max_cm"] > 100 * cfg.max_hand_err_m:
+            log.warning("%s: the upright carry's grasp is %.1f cm out of the hands' reach; carrying it as the "
+                        "lift ends instead (posture 'held')", inter.object_name, figures["ik_hand_err_max_cm"])
+            cfg = replace(cfg, posture="held")
+            rows, stance, steps, rels, figures = _walk(q, op, span, inter.object_name, fps, cfg)
+    figures["posture"] = cfg.posture
     a, b = span.start, span.end
     walk = blend_to_seam(rows, q[b], q[b + 1], fps, cfg.blend_frames, cfg.blend_vel_frames)  # rows 0 .. N-1
     walk = blend_to_seam(walk[::-1], q[a], q[a - 1], fps, cfg.blend_frames, cfg.blend_vel_frames)[::-1]  # 1 .. N-1
@@ -307,10 +388,13 @@ def remake_carry(inter: Interaction, cfg: CarryConfig | None = None, seed: int =
     fingers = (1 - u) * fq[a] + u * fq[b]
     fk = RobotKinematics(links=(_TORSO,), sites=())(full_qpos(walk))
     tp, tq = fk.link_pos[:, 0], fk.link_quat[:, 0]
-    com = _CarriedCoM(inter.object_name)
-    rel_a, rel_b = _relative(com.torso_pose(q[a]), op[a]), _relative(com.torso_pose(q[b]), op[b])
-    rel_p = (1 - u) * rel_a[0] + u * rel_b[0]
-    rel_q = quat_slerp(np.broadcast_to(rel_a[1], (m, 4)), np.broadcast_to(rel_b[1], (m, 4)), u[:, 0])
+    if rels is not None:  # the walk's own rows 1 .. N - 1 (the blends keep the ends)
+        rel_p, rel_q = rels[1:m + 1, :3], quat_normalize(rels[1:m + 1, 3:])
+    else:
+        com = _CarriedCoM(inter.object_name)
+        rel_a, rel_b = _relative(com.torso_pose(q[a]), op[a]), _relative(com.torso_pose(q[b]), op[b])
+        rel_p = (1 - u) * rel_a[0] + u * rel_b[0]
+        rel_q = quat_slerp(np.broadcast_to(rel_a[1], (m, 4)), np.broadcast_to(rel_b[1], (m, 4)), u[:, 0])
     obj = np.c_[tp + quat_rotate(tq, rel_p), quat_normalize(quat_mul(tq, rel_q))]
     new_q = np.vstack([q[:a + 1], walk, q[b:]])
     new_fq = np.vstack([fq[:a + 1], fingers, fq[b:]])

@@ -6,6 +6,7 @@ Interaction frames (frame 0 = seam); world z up, metres, seconds, radians, quate
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -31,7 +32,9 @@ class CarryConfig:
     step_lateral_m: float = 0.05
     step_turn_rad: float = 0.25
     morph_steps: int = 2  # steps over which the feet go from the planted stance to the walk's spacing and back
-    com_below_m: float = 0.06  # walk this far below the mean of the two planted CoM heights (knees bent)
+    #: ``held``: walk this far below the mean of the two planted CoM heights (knees bent), within the range
+    #: (``upright`` walks at the walk-up's CoM height, ``walk.com_height_m``)
+    com_below_m: float = 0.06
     com_height_range_m: tuple[float, float] = (0.52, 0.66)
     posture_weight: float = 10.0  # upper body held to its carry pose (the walk-up's arms swing at 1)
     blend_frames: int = 24  # 0.8 s at 30 fps: the seams lie in a lift and a put-down, and braking them faster
@@ -40,6 +43,18 @@ class CarryConfig:
     knee_weight: float = 1.0
     min_start_knee_rad: float = 0.6  # the IK starts from the start frame with the knees bent at least this
     settle_iterations: int = 40  # IK iterations without velocity limits onto the first walk targets
+    #: the upper body while walking: ``upright`` (waist straight, the object carried in front of the chest,
+    #: the hands holding it by the grasp of the start frame) or ``held`` (the start frame's upper body and
+    #: object pose relative to the torso, e.g. bent over as a lift ends)
+    posture: Literal["upright", "held"] = "upright"
+    chest_gap_m: float = 0.04  # ``upright``: the object's nearest point this far in front of the chest
+    chest_front_m: float = 0.10  # the chest's front in the torso link frame (its collision capsule)
+    carry_height_m: float = 0.12  # ``upright``: the object frame this high above the torso link frame
+    hand_weight: float = 1e3  # ``upright``: the hands' pose tasks (the arms' posture weighs 1)
+    max_hand_err_m: float = 0.03  # ``upright`` falls back to ``held`` where the IK's hands miss the grasp more
+    #: ``upright``: the pelvis orientation task (placo's default, 1, lets the CoM task tip the pelvis
+    #: 40 deg forward rather than bend the knees)
+    trunk_weight: float = 100.0
     walk: LipmConfig = LipmConfig()
 
 

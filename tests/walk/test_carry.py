@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fixtures.walkup import carrying_interaction, standing_interaction
+from fixtures.walkup import carrying_interaction, holding_interaction, standing_interaction
+from models import objects
 from models.kinematics import RobotKinematics, full_qpos
+from models.robot import names
 from spatial.transforms import quat_conj, quat_mul, quat_rotate
 from walk.carry import CarryConfig, CarrySpan, find_carry, remake_carry
 from walk.measure import com_and_soles
@@ -15,7 +17,7 @@ from walk.seam import stance_frame
 
 @pytest.fixture(scope="module")
 def carry():
-    inter, m0, m1 = carrying_interaction()
+    inter, m0, m1 = holding_interaction()
     return inter, m0, m1, remake_carry(inter)
 
 
@@ -74,9 +76,66 @@ def test_the_walk_balances_and_its_stance_feet_stay_put(carry):
     assert speed[planted & inner[:, None]].mean() < 0.005  # m/s
 
 
-def test_the_object_rides_the_torso(carry):
-    """Here the box keeps one pose in the torso frame at both ends, so it keeps it along the whole walk."""
+@pytest.fixture(scope="module")
+def held():
+    inter, _, _ = carrying_interaction()
+    return inter, remake_carry(inter, CarryConfig(posture="held"))
+
+
+def _torso_and_wrists(qpos: np.ndarray):
+    links = ("torso_link", "left_wrist_yaw_link", "right_wrist_yaw_link")
+    fk = RobotKinematics(links=links, sites=())(full_qpos(qpos))
+    return fk.link_pos, fk.link_quat
+
+
+def test_the_upright_carry_walks_with_the_torso_upright_and_the_box_before_the_chest(carry):
     inter, _, _, r = carry
+    cfg = CarryConfig()
+    start, end = r.rows
+    mid = slice(start + cfg.blend_frames + 20, end - cfg.blend_frames - 20)  # past the first double support
+    lp, lq = _torso_and_wrists(r.qpos[mid])
+    tp, tq = lp[:, 0], lq[:, 0]
+    up = quat_rotate(tq, np.array([0.0, 0.0, 1.0]))
+    assert np.degrees(np.arccos(up[:, 2])).max() < 5.0  # the torso link's z axis within 5 deg of vertical
+    waist = [7 + names.BODY_JOINTS.index(j) for j in names.WAIST_JOINTS]
+    assert np.abs(r.qpos[mid][:, waist]).max() < 0.1
+    pose = r.object_pose[mid]
+    rel = quat_rotate(quat_conj(tq), pose[:, :3] - tp)
+    np.testing.assert_allclose(rel[:, 2], cfg.carry_height_m, atol=0.01)
+    # the box's nearest point (largebox: a 0.335 x 0.338 x 0.36 m box) is chest_gap_m before the chest
+    rq = quat_mul(quat_conj(tq), pose[:, 3:7])
+    box = objects.get("largebox").primitives[0]
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    corners = np.asarray(box.pos) + (signs * np.asarray(box.size)) @ np.asarray(box.rotation).T
+    nearest = np.array([(quat_rotate(q[None], corners) + p)[:, 0].min() for q, p in zip(rq, rel)])
+    np.testing.assert_allclose(nearest, cfg.chest_front_m + cfg.chest_gap_m, atol=0.01)
+
+
+def test_the_upright_carry_keeps_the_start_frames_grasp(carry):
+    """Each wrist keeps its position in the object frame (the IK's figure bounds the drift)."""
+    inter, _, _, r = carry
+    start, end = r.rows
+    a = r.captured.start
+    lp, lq = _torso_and_wrists(np.vstack([inter.qpos[a:a + 1], r.qpos[start:end]]))
+    pose = np.vstack([inter.object_pose[a:a + 1], r.object_pose[start:end]])
+    for k in (1, 2):
+        in_box = quat_rotate(quat_conj(pose[:, 3:7]), lp[:, k] - pose[:, :3])
+        drift = np.linalg.norm(in_box - in_box[0], axis=1)
+        assert drift.max() < r.info["ik_hand_err_max_cm"] / 100 + 0.01
+    assert r.info["posture"] == "upright" and r.info["ik_hand_err_max_cm"] < 2.5
+
+
+def test_a_grasp_out_of_the_hands_reach_is_carried_as_the_lift_ends(held):
+    """The standing fixture's box is far from its hanging hands: the upright carry cannot hold it."""
+    inter, _ = held
+    r = remake_carry(inter)
+    assert r.info["posture"] == "held"
+    assert r.info["ik_hand_err_max_cm"] == 0.0
+
+
+def test_the_held_carry_keeps_the_object_on_the_torso(held):
+    """Here the box keeps one pose in the torso frame at both ends, so it keeps it along the whole walk."""
+    inter, r = held
     start, end = r.rows
     fk = RobotKinematics(links=("torso_link",), sites=())(full_qpos(r.qpos[start - 1:end + 1]))
     tp, tq = fk.link_pos[:, 0], fk.link_quat[:, 0]
