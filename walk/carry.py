@@ -201,6 +201,8 @@ def _walk(q: np.ndarray, obj_pose: np.ndarray, span: CarrySpan, object_name: str
     if cfg.posture == "held":  # bent over as the ends are: below their CoM height
         lo, hi = cfg.com_height_range_m
         wcfg = replace(wcfg, com_height_m=float(np.clip(np.mean(heights) - cfg.com_below_m, lo, hi)))
+    else:
+        wcfg = replace(wcfg, com_height_m=cfg.upright_com_height_m)
     steps = carry_footsteps(q, span, cfg)
     params = humanoid_parameters(wcfg)
 

@@ -33,9 +33,11 @@ class CarryConfig:
     step_turn_rad: float = 0.25
     morph_steps: int = 2  # steps over which the feet go from the planted stance to the walk's spacing and back
     #: ``held``: walk this far below the mean of the two planted CoM heights (knees bent), within the range
-    #: (``upright`` walks at the walk-up's CoM height, ``walk.com_height_m``)
     com_below_m: float = 0.06
     com_height_range_m: tuple[float, float] = (0.52, 0.66)
+    #: ``upright``: the CoM height of robot and object while walking (m above the soles); 0.64 bends the
+    #: knees about as the walk-ups' 0.6 without an object does (1.2 rad; 0.6 with the box at the chest: 1.55)
+    upright_com_height_m: float = 0.64
     posture_weight: float = 10.0  # upper body held to its carry pose (the walk-up's arms swing at 1)
     blend_frames: int = 24  # 0.8 s at 30 fps: the seams lie in a lift and a put-down, and braking them faster
     blend_vel_frames: int = 16  # tips the cart-table ZMP 0.25 m off the CoM (0.13 m with these)
