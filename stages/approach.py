@@ -17,10 +17,11 @@ offset (seed from ``seed`` and the clip id), distance in
 (``walk.gates``) are measured on the MJCF. Up to ``max_retries`` retries:
 smaller steps, then path jitter, then a new seed (new distance and offset).
 
-Carry (``carry: walk``; the CPU profiles): the stretch where the object is
-held and the feet step is re-made as the G1's own walk (`walk.carry`:
-placo's LIPM walk along the captured route, the upper body and the object
-riding on it, both seams exact); ``phase`` 2 marks its rows, attrs ``carry``
+Carry (``carry: walk``): the stretch where the object is held and the feet
+step is re-made as the G1's own walk (`walk.carry`: placo's LIPM walk along
+the captured route, the object carried upright before the chest by the
+lift's grasp, or riding the torso as the lift ends with ``carry_posture:
+held``; both seams exact); ``phase`` 2 marks its rows, attrs ``carry``
 and ``carry_info`` hold its figures (the ZMP over the support, captured vs
 re-made). Where the clip has no carry walk, the interaction stays as captured.
 

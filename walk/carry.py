@@ -25,13 +25,22 @@ in ``walk.carry_route``):
    the end stance's. The first two footsteps are the planted feet at the start, the last two those at
    the end (floor-projected).
 3. ``placo.WalkPatternGenerator`` plans the CoM/ZMP of the robot *and the object* (the object's mass
-   rides at its pose relative to the torso) at ``com_below_m`` under the two ends' mean CoM height (bent
-   knees), the CoM target sinking to it from the start frame's height during the first double support
-   and rising to the end frame's during the last, the trunk turning from the ends' pelvis yaw and tilt
-   to the walk's (upright, the feet's mean heading) the same way; whole-body IK (hard feet, CoM, trunk,
-   upper-body joints from the start pose's to the end pose's) follows it on
-   the clip's frames. The object follows the torso at a relative pose interpolated the same way, the
-   fingers are interpolated.
+   rides at its pose relative to the torso); whole-body IK (hard feet, CoM, trunk, upper body) follows it
+   on the clip's frames, the CoM target moving from the start frame's height to the walk's during the
+   first double support and to the end frame's during the last, the trunk turning from the ends' pelvis
+   yaw and tilt to the walk's (upright, the feet's mean heading) the same way. The upper body:
+
+   - ``posture = "upright"`` (default): the waist straightens, the pelvis stays upright, and the object
+     moves to a carry pose before the chest (``_upright_relative``) while the hands hold it by the start
+     frame's grasp (each wrist's pose in the object frame, as a torso-relative task); the object and the
+     waist move there in the first double support and back into the end frame's in the last; the walk
+     keeps ``upright_com_height_m``. Where the IK's wrists miss the grasp by more than ``max_hand_err_m``
+     the walk is re-made ``held``.
+   - ``posture = "held"``: the upper-body joints go from the start pose's to the end pose's and the object
+     follows the torso at a relative pose interpolated the same way (bent over as a lift ends), the walk
+     ``com_below_m`` under the two ends' mean CoM height (bent knees).
+
+   The fingers are interpolated.
 4. ``blend.blend_to_seam`` bends the walk's end into the end frame (pose and velocity) and, run
    backwards in time, its start into the start frame, so both seams are exact; joints are clipped to
    the MJCF range.
