@@ -123,6 +123,22 @@ def test_carry_walk_remakes_the_carry_and_marks_its_rows(store):
     assert np.all(np.asarray(art2["phase"])[art2.attrs["seam_index"]:] == 1)
 
 
+def test_the_carry_posture_param_reaches_the_walk(store):
+    """`carry_posture` chooses the walk's upper body; the artifact's `carry_info` says which it got."""
+    from fixtures.walkup import holding_interaction
+
+    inter, _, _ = holding_interaction()
+    got = {}
+    for posture, key in (("upright", "f" * 64), ("held", "0" * 64)):
+        art, _ = run_azimuth(store, fake_source(inter), k=0, k_total=1, key=key,
+                             params=approach.Params(carry="walk", carry_posture=posture))
+        got[posture] = art.attrs["carry_info"]
+    assert got["upright"]["posture"] == "upright" and got["held"]["posture"] == "held"
+    assert 0.0 < got["upright"]["ik_hand_err_max_cm"] < 3.0 and got["held"]["ik_hand_err_max_cm"] == 0.0
+    with pytest.raises(ValueError):
+        approach.Params(carry="walk", carry_posture="slouched")
+
+
 def test_a_carry_walk_that_cannot_be_made_keeps_the_captured_carry(store, monkeypatch, caplog):
     from fixtures.walkup import carrying_interaction
 
