@@ -20,6 +20,7 @@ from __future__ import annotations
 import fnmatch
 import logging
 from collections.abc import Mapping, Sequence
+from typing import Literal
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -62,6 +63,9 @@ class Params(StageParams):
                                    description="palm targets inside the surface where contact is expected (m)")
     finger_close: float = Field(SqueezeConfig().finger_close, ge=0,
                                 description="extra finger closure where contact is expected (rad)")
+    squeeze_direction: Literal["normal", "opposing"] = Field(
+        SqueezeConfig().direction, description="palm push along the inward surface normal, or, where both "
+        "hands are expected, towards the other palm")
     backtrack_knots: int = Field(5, ge=1)
     max_retries: int = Field(3, ge=0)
     threads: int = Field(2, gt=0, description="rollout threads per unit")
@@ -84,7 +88,8 @@ def planner_config(p: Params) -> PlannerConfig:
         residual_weight=p.residual_weight,
         noise=NoiseConfig(p.noise_legs, p.noise_waist, p.noise_arms),
         recovery=RecoveryConfig(backtrack_knots=p.backtrack_knots, max_retries=p.max_retries),
-        squeeze=SqueezeConfig(depth=p.squeeze_depth_m, finger_close=p.finger_close),
+        squeeze=SqueezeConfig(depth=p.squeeze_depth_m, finger_close=p.finger_close,
+                              direction=p.squeeze_direction),
         cost_weights=dict(p.cost_weights))
 
 

@@ -245,3 +245,73 @@ def test_the_environment_replays_the_plan_exactly_and_judges_it(pm):
     bad = to_plan(moved, res, pm, cfg)
     v2 = judge(bad, UNIT)
     assert not v2.success and "pelvis_pos" in v2.reason
+
+
+def _squeeze_case(pm, target: PlanTarget) -> PlanTarget:
+    """The standing reference with the box between the palms: both hands expected from frame 10, the
+    left hand alone in frames 4-9, no hand in frames 0-3 (beyond the ramp: none before frame 4 - ramp)."""
+    import dataclasses
+
+    d = mujoco.MjData(pm.model)
+    d.qpos[: names.NQ_ROBOT] = target.qpos[0]
+    mujoco.mj_kinematics(pm.model, d)
+    palms = np.stack([d.site_xpos[pm.model.site(names.hand_name(s, names.HAND_LOCAL_PALM_SITE)).id]
+                      for s in names.SIDES])
+    expected = np.zeros((target.frames, 2), bool)
+    expected[4:, 0] = True
+    expected[10:, 1] = True
+    quat = np.tile([np.cos(np.pi / 8), 0, 0, np.sin(np.pi / 8)], (target.frames, 1))  # turned 45 deg
+    obj = np.tile(palms.mean(axis=0) + [0.05, 0, 0], (target.frames, 1))
+    return dataclasses.replace(target, hand_expected=expected, object_pos=obj, object_quat=quat)
+
+
+def _palm_push(pm, target: PlanTarget, offsets: np.ndarray, t: int, k: int) -> np.ndarray:
+    """Linearised palm displacement (m, world) of side ``k``'s arm offsets at frame ``t``."""
+    act = {a: i for i, a in enumerate(names.ACTUATORS)}
+    arm = [act[j] for j in names.ARM_JOINTS if j.startswith(names.SIDES[k])]
+    d = mujoco.MjData(pm.model)
+    d.qpos[: names.NQ_ROBOT] = target.qpos[t]
+    mujoco.mj_kinematics(pm.model, d)
+    mujoco.mj_comPos(pm.model, d)
+    jac = np.zeros((3, pm.model.nv))
+    mujoco.mj_jacSite(pm.model, d, jac, None, pm.model.site(names.hand_name(names.SIDES[k],
+                                                                              names.HAND_LOCAL_PALM_SITE)).id)
+    return jac[:, pm.index.act_qvel[arm]] @ offsets[t, arm]
+
+
+def test_squeeze_pushes_each_palm_depth_along_its_direction(pm, target):
+    """``normal``: the palm moves ``depth`` along the inward normal of the box at its nearest point;
+    ``opposing``: with both hands expected, ``depth`` towards the other palm (pushes cancel), else
+    the normal; the ramp weights the depth; no offset far from contact; unknown directions refused."""
+    from feasible.squeeze import SqueezeConfig, squeeze_offsets
+    from models import objects
+    from models.geometry.sdf import object_sdf
+    from spatial.transforms import quat_conj, quat_rotate
+
+    case = _squeeze_case(pm, target)
+    cfg = SqueezeConfig(depth=0.05, ramp_s=0.04)  # ramp of 2 frames at 50 Hz
+    normal = squeeze_offsets(pm, case, cfg)
+    opposing = squeeze_offsets(pm, case, SqueezeConfig(depth=0.05, ramp_s=0.04, direction="opposing"))
+    sdf = object_sdf(objects.get("smallbox"))
+    d = mujoco.MjData(pm.model)
+    assert not normal[:2].any() and not opposing[:2].any()
+    np.testing.assert_array_equal(normal[:10], opposing[:10])  # one hand only: the normal
+    for t, k, w in ((2, 0, 1 / 3), (3, 0, 2 / 3), (12, 0, 1.0), (12, 1, 1.0), (8, 1, 1 / 3)):
+        d.qpos[: names.NQ_ROBOT] = case.qpos[t]
+        mujoco.mj_kinematics(pm.model, d)
+        palms = [d.site_xpos[pm.model.site(names.hand_name(s, names.HAND_LOCAL_PALM_SITE)).id].copy()
+                 for s in names.SIDES]
+        local = quat_rotate(quat_conj(case.object_quat[t]), palms[k] - case.object_pos[t])
+        n = -quat_rotate(case.object_quat[t], np.asarray(sdf.query(local[None])[2][0], float))
+        n /= np.linalg.norm(n)
+        assert _palm_push(pm, case, normal, t, k) @ n == pytest.approx(0.05 * w, rel=1e-6)
+        if t >= 10:
+            line = (palms[1 - k] - palms[k]) / np.linalg.norm(palms[1 - k] - palms[k])
+            assert _palm_push(pm, case, opposing, t, k) @ line == pytest.approx(0.05, rel=1e-6)
+            assert abs(n @ line) < 0.9  # the box is turned: the two directions differ
+    act = {a: i for i, a in enumerate(names.ACTUATORS)}
+    fingers = [act[names.hand_name("left", j)] for j in names.HAND_LOCAL_ACTUATED
+               if not j.startswith("thumb_proximal_yaw")]
+    np.testing.assert_allclose(normal[12, fingers], cfg.finger_close)
+    with pytest.raises(ValueError, match="squeeze direction"):
+        SqueezeConfig(direction="sideways")  # type: ignore[arg-type]
