@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -13,8 +15,12 @@ from feasible.cost import CostContext, failure, grip, hand_object, planted_feet,
 from feasible.feedforward import FEET, FeedforwardConfig, feedforward_targets, stance_feet
 from feasible.planner import Planner, PlannerConfig, initial_state
 from feasible.rollouts import Rollouts, SensorView, planning_model
+from feasible.squeeze import SqueezeConfig, squeeze_offsets
 from feasible.target import PlanTarget
+from models import objects
+from models.geometry.sdf import object_sdf
 from models.robot import names
+from spatial.transforms import quat_conj, quat_rotate
 
 UNIT = "stand_smallbox"
 
@@ -88,7 +94,6 @@ def test_feedforward_removes_the_standing_sag(pm, target):
 def test_stance_feet_are_the_low_slow_feet_or_else_the_lower_one(target):
     """A foot carries the body when its ankle frame is below ``stance_height_m`` and slower than
     ``stance_speed_m_s``; where neither foot is, only the lower one does (never a swinging foot)."""
-    import dataclasses
 
     n = target.frames
     lp = target.link_pos.copy()
@@ -250,8 +255,6 @@ def test_the_environment_replays_the_plan_exactly_and_judges_it(pm):
 def _squeeze_case(pm, target: PlanTarget) -> PlanTarget:
     """The standing reference with the box between the palms: both hands expected from frame 10, the
     left hand alone in frames 4-9, no hand in frames 0-3 (beyond the ramp: none before frame 4 - ramp)."""
-    import dataclasses
-
     d = mujoco.MjData(pm.model)
     d.qpos[: names.NQ_ROBOT] = target.qpos[0]
     mujoco.mj_kinematics(pm.model, d)
@@ -283,11 +286,6 @@ def test_squeeze_pushes_each_palm_depth_along_its_direction(pm, target):
     """``normal``: the palm moves ``depth`` along the inward normal of the box at its nearest point;
     ``opposing``: with both hands expected, ``depth`` towards the other palm (pushes cancel), else
     the normal; the ramp weights the depth; no offset far from contact; unknown directions refused."""
-    from feasible.squeeze import SqueezeConfig, squeeze_offsets
-    from models import objects
-    from models.geometry.sdf import object_sdf
-    from spatial.transforms import quat_conj, quat_rotate
-
     case = _squeeze_case(pm, target)
     cfg = SqueezeConfig(depth=0.05, ramp_s=0.04)  # ramp of 2 frames at 50 Hz
     normal = squeeze_offsets(pm, case, cfg)
