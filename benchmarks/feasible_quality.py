@@ -17,6 +17,7 @@ last, one JSON line::
 motion over every planned reference, on ``threads`` threads.)
 
     python benchmarks/feasible_quality.py [--real-only] [--units GLOB ...] [--set samples=96]
+        [--references approach.carry=walk]
 """
 
 from __future__ import annotations
@@ -78,6 +79,8 @@ def main() -> None:
     ap.add_argument("--real-only", action="store_true")
     ap.add_argument("--units", nargs="*", help="annotate unit globs (default: the real ones and one per object)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="feasible param override k=v")
+    ap.add_argument("--references", action="append", default=[], metavar="STAGE.PARAM=VALUE",
+                    help="plan the references of the DAG with this override (computed beforehand)")
     ap.add_argument("--budget-s", type=float, default=None, help="planning time per reference (s)")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "feasible",
                     help="rows.json and, per reference, <unit>.npz with the executed plan and the reference")
@@ -88,7 +91,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     params = _params(args.overrides)
     cfg = feasible.planner_config(params)
-    arts = annotate_artifacts()
+    arts = annotate_artifacts(args.references)
     rows = []
     for unit in _pick(arts, args.real_only, args.units):
         ref = Reference.read(arts[unit])

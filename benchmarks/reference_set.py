@@ -3,6 +3,11 @@
 If the DAG's current artifacts are missing (code changed since the last ``make
 run``), falls back to the newest existing artifact of each annotate unit in
 the store and says so; run ``make run`` first for the exact current set.
+
+With ``overrides`` (``stage.param=value``, as ``weave run --set`` takes them)
+the references are those of the DAG with the overrides, e.g.
+``approach.carry=walk``; they must have been computed (``weave run --until
+annotate --set ...``): there is no fallback.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ import logging
 from pathlib import Path
 
 from pipeline import store as store_api
+from pipeline.dag import parse_set
 from pipeline.plan import build_plan, default_dag_path
 
 log = logging.getLogger(__name__)
@@ -18,7 +24,15 @@ log = logging.getLogger(__name__)
 __all__ = ["annotate_artifacts"]
 
 
-def annotate_artifacts() -> dict:
+def annotate_artifacts(overrides: list[str] | None = None) -> dict:
+    if overrides:
+        plan = build_plan(default_dag_path(), overrides=parse_set(overrides))
+        keys = plan.stage("annotate").keys
+        found = {u: plan.store.open("annotate", u, k) for u, k in keys.items() if plan.store.exists("annotate", u, k)}
+        if not found:
+            raise SystemExit(f"no annotate artifacts for {' '.join(overrides)}: run "
+                             f"`weave run --until annotate --set {' --set '.join(overrides)}` first")
+        return found
     arts = store_api.open_all("annotate")
     if arts:
         return arts

@@ -195,7 +195,7 @@ def default_cost() -> dict[str, CostTerm]:
         "body_positions": CostTerm(body_positions, 10.0),
         "body_joints": CostTerm(body_joints, 0.5),
         "centre_of_mass": CostTerm(centre_of_mass, 30.0),
-        "planted_feet": CostTerm(planted_feet, 100.0),  # stance feet flat (docs/stages.md, `feasible`)
+        "planted_feet": CostTerm(planted_feet, 30.0),  # stance feet flat (docs/stages.md, `feasible`)
         "object_position": CostTerm(object_position, 20.0),
         "object_orientation": CostTerm(object_orientation, 2.0),
         "hand_object": CostTerm(hand_object, 200.0),

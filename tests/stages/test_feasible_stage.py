@@ -76,6 +76,6 @@ def test_cost_weights_reach_the_planner_and_unknown_terms_are_refused():
 
     terms = Planner(feasible.planner_config(feasible.Params(cost_weights={"planted_feet": 0.0, "grip": 5.0}))).terms
     assert terms["planted_feet"].weight == 0.0 and terms["grip"].weight == 5.0
-    assert Planner(feasible.planner_config(feasible.Params())).terms["planted_feet"].weight == 100.0
+    assert Planner(feasible.planner_config(feasible.Params())).terms["planted_feet"].weight == 30.0
     with pytest.raises(ValueError, match="unknown cost terms \\['feet'\\]"):
         feasible.Params(cost_weights={"feet": 1.0})
