@@ -16,7 +16,7 @@ import logging
 from pathlib import Path
 
 from pipeline import store as store_api
-from pipeline.dag import parse_set
+from pipeline.dag import DagError, parse_set
 from pipeline.plan import build_plan, default_dag_path
 
 log = logging.getLogger(__name__)
@@ -26,7 +26,10 @@ __all__ = ["annotate_artifacts"]
 
 def annotate_artifacts(overrides: list[str] | None = None) -> dict:
     if overrides:
-        plan = build_plan(default_dag_path(), overrides=parse_set(overrides))
+        try:
+            plan = build_plan(default_dag_path(), overrides=parse_set(overrides))
+        except DagError as e:
+            raise SystemExit(f"--references: {e}") from None
         keys = plan.stage("annotate").keys
         found = {u: plan.store.open("annotate", u, k) for u, k in keys.items() if plan.store.exists("annotate", u, k)}
         if not found:
